@@ -1,0 +1,345 @@
+"""Bulk little-endian CDR codec for the fixed-layout messages this package records.
+
+rosbag2 stores each message as XCDR1 little-endian: a 4-byte encapsulation header
+``00 01 00 00`` followed by the body, whose primitives are aligned to their size
+relative to the end of that header. Both types handled here are a ``std_msgs/Header``
+followed by a block of float64 values, so once the frame_id is fixed (it is, per topic)
+every message of a topic has the same length and byte layout::
+
+    offset (after header)   field
+    0                       stamp.sec       int32
+    4                       stamp.nanosec   uint32
+    8                       frame_id length uint32 (bytes including the trailing NUL)
+    12                      frame_id bytes, NUL, zero padding up to a multiple of 8
+    align8(13 + len)        float64 block (3 for Vector3Stamped, 37 for Imu)
+
+Encoding and decoding are therefore single numpy operations over an ``(N, size)``
+uint8 array; a per-message typestore path remains only as a fallback for payloads
+that do not share one layout (big-endian CDR, mixed lengths).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import cache
+from typing import Any, NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+
+from cberb_ros.bags.errors import BagError
+
+VECTOR3_STAMPED = "geometry_msgs/msg/Vector3Stamped"
+IMU = "sensor_msgs/msg/Imu"
+
+CDR_LE_HEADER = b"\x00\x01\x00\x00"
+_NS_PER_S = 1_000_000_000
+_INT32_MIN, _INT32_MAX = -(2**31), 2**31 - 1
+_VECTOR3_F64 = 3
+_IMU_F64 = 4 + 9 + 3 + 9 + 3 + 9
+
+Payloads = Sequence[bytes | bytearray | memoryview] | npt.NDArray[np.uint8]
+"""Messages of one topic: a sequence of byte strings or an ``(N, size)`` uint8 array."""
+
+
+class Vector3StampedBatch(NamedTuple):
+    """Decoded ``geometry_msgs/msg/Vector3Stamped`` messages of one topic."""
+
+    stamp_ns: npt.NDArray[np.int64]
+    frame_id: str
+    xyz: npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class ImuBatch:
+    """Decoded ``sensor_msgs/msg/Imu`` messages of one topic (SI units, REP 103)."""
+
+    stamp_ns: npt.NDArray[np.int64]
+    frame_id: str
+    orientation_xyzw: npt.NDArray[np.float64]
+    orientation_cov: npt.NDArray[np.float64]
+    angular_velocity_rad_s: npt.NDArray[np.float64]
+    angular_velocity_cov: npt.NDArray[np.float64]
+    linear_acceleration_m_s2: npt.NDArray[np.float64]
+    linear_acceleration_cov: npt.NDArray[np.float64]
+
+
+@cache
+def typestore() -> Any:
+    """The rosbags typestore (ROS 2 Kilted) used for definitions, hashes and fallbacks."""
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_KILTED)
+
+
+def encode_vector3_stamped(
+    stamp_ns: npt.ArrayLike, frame_id: str, xyz: npt.ArrayLike
+) -> npt.NDArray[np.uint8]:
+    """Serialise ``geometry_msgs/msg/Vector3Stamped`` messages in bulk.
+
+    Args:
+        stamp_ns: Header stamps, shape (N,), integer nanoseconds.
+        frame_id: Header frame_id shared by all messages.
+        xyz: Vector components, shape (N, 3).
+
+    Returns:
+        ``(N, size)`` uint8 array; row ``i`` is the CDR payload of message ``i``.
+
+    Raises:
+        BagError: Shapes disagree, a stamp does not fit int32 seconds, or the frame_id
+            contains a NUL.
+    """
+    stamps = _as_stamps(stamp_ns)
+    values = _as_f64(xyz, "xyz", stamps.shape[0], _VECTOR3_F64)
+    return _encode(stamps, frame_id, values)
+
+
+def decode_vector3_stamped(payloads: Payloads) -> Vector3StampedBatch:
+    """Deserialise ``geometry_msgs/msg/Vector3Stamped`` payloads of one topic in bulk.
+
+    Raises:
+        BagError: A payload is not a Vector3Stamped, or the messages mix frame_ids.
+    """
+    stamps, frame_id, values = _decode(payloads, _VECTOR3_F64, VECTOR3_STAMPED)
+    return Vector3StampedBatch(stamps, frame_id, values)
+
+
+def encode_imu(
+    stamp_ns: npt.ArrayLike,
+    frame_id: str,
+    orientation_xyzw: npt.ArrayLike,
+    orientation_cov: npt.ArrayLike,
+    angular_velocity_rad_s: npt.ArrayLike,
+    angular_velocity_cov: npt.ArrayLike,
+    linear_acceleration_m_s2: npt.ArrayLike,
+    linear_acceleration_cov: npt.ArrayLike,
+) -> npt.NDArray[np.uint8]:
+    """Serialise ``sensor_msgs/msg/Imu`` messages in bulk.
+
+    Args:
+        stamp_ns: Header stamps, shape (N,), integer nanoseconds.
+        frame_id: Header frame_id shared by all messages.
+        orientation_xyzw: Quaternions, shape (N, 4).
+        orientation_cov: Row-major 3x3 covariances, shape (N, 9).
+        angular_velocity_rad_s: Shape (N, 3).
+        angular_velocity_cov: Shape (N, 9).
+        linear_acceleration_m_s2: Shape (N, 3).
+        linear_acceleration_cov: Shape (N, 9).
+
+    Returns:
+        ``(N, size)`` uint8 array; row ``i`` is the CDR payload of message ``i``.
+
+    Raises:
+        BagError: Shapes disagree, a stamp does not fit int32 seconds, or the frame_id
+            contains a NUL.
+    """
+    stamps = _as_stamps(stamp_ns)
+    n = stamps.shape[0]
+    values = np.concatenate(
+        [
+            _as_f64(orientation_xyzw, "orientation_xyzw", n, 4),
+            _as_f64(orientation_cov, "orientation_cov", n, 9),
+            _as_f64(angular_velocity_rad_s, "angular_velocity_rad_s", n, 3),
+            _as_f64(angular_velocity_cov, "angular_velocity_cov", n, 9),
+            _as_f64(linear_acceleration_m_s2, "linear_acceleration_m_s2", n, 3),
+            _as_f64(linear_acceleration_cov, "linear_acceleration_cov", n, 9),
+        ],
+        axis=1,
+    )
+    return _encode(stamps, frame_id, values)
+
+
+def decode_imu(payloads: Payloads) -> ImuBatch:
+    """Deserialise ``sensor_msgs/msg/Imu`` payloads of one topic in bulk.
+
+    Raises:
+        BagError: A payload is not an Imu, or the messages mix frame_ids.
+    """
+    stamps, frame_id, v = _decode(payloads, _IMU_F64, IMU)
+    return ImuBatch(
+        stamp_ns=stamps,
+        frame_id=frame_id,
+        orientation_xyzw=v[:, 0:4],
+        orientation_cov=v[:, 4:13],
+        angular_velocity_rad_s=v[:, 13:16],
+        angular_velocity_cov=v[:, 16:25],
+        linear_acceleration_m_s2=v[:, 25:28],
+        linear_acceleration_cov=v[:, 28:37],
+    )
+
+
+def split_rows(payloads: npt.NDArray[np.uint8]) -> list[bytes]:
+    """One ``bytes`` object per row of an encoded ``(N, size)`` array."""
+    size = payloads.shape[1] if payloads.ndim == 2 else 0
+    blob = np.ascontiguousarray(payloads).tobytes()
+    return [blob[i : i + size] for i in range(0, len(blob), size)] if size else []
+
+
+# --- layout -------------------------------------------------------------------------
+
+
+def _frame_id_bytes(frame_id: str) -> bytes:
+    raw = frame_id.encode("utf-8")
+    if b"\x00" in raw:
+        msg = f"frame_id {frame_id!r} contains a NUL character; CDR strings cannot hold one"
+        raise BagError(msg)
+    return raw
+
+
+def _float_offset(fid: bytes) -> int:
+    """Offset of the float64 block from the end of the encapsulation header."""
+    end = 12 + len(fid) + 1
+    return (end + 7) & ~7
+
+
+def _payload_size(fid: bytes, n_f64: int) -> int:
+    return len(CDR_LE_HEADER) + _float_offset(fid) + 8 * n_f64
+
+
+def _layout(fid: bytes, n_f64: int) -> np.dtype[np.void]:
+    """Structured dtype of one whole payload (encapsulation header included)."""
+    start = len(CDR_LE_HEADER)
+    return np.dtype(
+        {
+            "names": ["sec", "nanosec", "fid_len", "values"],
+            "formats": ["<i4", "<u4", "<u4", ("<f8", (n_f64,))],
+            "offsets": [start, start + 4, start + 8, start + _float_offset(fid)],
+            "itemsize": _payload_size(fid, n_f64),
+        }
+    )
+
+
+def _as_stamps(stamp_ns: npt.ArrayLike) -> npt.NDArray[np.int64]:
+    stamps = np.asarray(stamp_ns)
+    if stamps.ndim != 1 or not (stamps.dtype.kind in "iu" or stamps.size == 0):
+        msg = f"stamp_ns must be a 1-D integer array, got dtype {stamps.dtype} shape {stamps.shape}"
+        raise BagError(msg)
+    return stamps.astype(np.int64, copy=False)
+
+
+def _as_f64(values: npt.ArrayLike, name: str, n: int, width: int) -> npt.NDArray[np.float64]:
+    arr = np.asarray(values, dtype=np.float64)
+    if arr.shape != (n, width):
+        msg = f"{name} must have shape ({n}, {width}) to match stamp_ns, got {arr.shape}"
+        raise BagError(msg)
+    return arr
+
+
+def _encode(
+    stamps: npt.NDArray[np.int64], frame_id: str, values: npt.NDArray[np.float64]
+) -> npt.NDArray[np.uint8]:
+    fid = _frame_id_bytes(frame_id)
+    dtype = _layout(fid, values.shape[1])
+    n = stamps.shape[0]
+    sec, nanosec = np.divmod(stamps, _NS_PER_S)
+    if n and (sec.min() < _INT32_MIN or sec.max() > _INT32_MAX):
+        bad = stamps[(sec < _INT32_MIN) | (sec > _INT32_MAX)][0]
+        msg = (
+            f"stamp_ns {bad} does not fit builtin_interfaces/Time (int32 seconds); "
+            f"allowed range [{_INT32_MIN * _NS_PER_S}, {(_INT32_MAX + 1) * _NS_PER_S})"
+        )
+        raise BagError(msg)
+    rec = np.zeros(n, dtype=dtype)
+    rec["sec"] = sec
+    rec["nanosec"] = nanosec
+    rec["fid_len"] = len(fid) + 1
+    rec["values"] = values
+    out = rec.view(np.uint8).reshape(n, dtype.itemsize)
+    out[:, : len(CDR_LE_HEADER)] = np.frombuffer(CDR_LE_HEADER, np.uint8)
+    if fid:
+        out[:, 16 : 16 + len(fid)] = np.frombuffer(fid, np.uint8)
+    return out
+
+
+def _as_matrix(payloads: Payloads) -> npt.NDArray[np.uint8] | None:
+    """The payloads as one ``(N, size)`` array, or None when their lengths differ."""
+    if isinstance(payloads, np.ndarray):
+        if payloads.ndim != 2 or payloads.dtype != np.uint8:
+            msg = f"payload array must be (N, size) uint8, got {payloads.dtype} {payloads.shape}"
+            raise BagError(msg)
+        return payloads
+    sizes = set(map(len, payloads))
+    if len(sizes) > 1:
+        return None
+    size = sizes.pop() if sizes else 0
+    blob = b"".join(payloads)
+    return np.frombuffer(blob, np.uint8).reshape(len(payloads), size)
+
+
+def _decode(
+    payloads: Payloads, n_f64: int, msgtype: str
+) -> tuple[npt.NDArray[np.int64], str, npt.NDArray[np.float64]]:
+    if len(payloads) == 0:
+        return np.zeros(0, np.int64), "", np.zeros((0, n_f64), np.float64)
+    mat = _as_matrix(payloads)
+    if mat is None or mat.shape[1] < 16 or bytes(mat[0, :4]) != CDR_LE_HEADER:
+        return _decode_per_message(payloads, n_f64, msgtype)
+    fid_len = int(mat[0, 12:16].view("<u4")[0])
+    fid = bytes(mat[0, 16 : 16 + max(fid_len - 1, 0)])
+    if fid_len < 1 or mat.shape[1] != _payload_size(fid, n_f64):
+        msg = (
+            f"{mat.shape[1]}-byte payload is not a {msgtype} "
+            f"(frame_id length field {fid_len})"
+        )
+        raise BagError(msg)
+    # One layout for the topic: every row must repeat header, frame_id and its NUL.
+    fixed = mat[:, np.r_[0:4, 12 : 16 + fid_len]]
+    if not np.array_equal(fixed, np.broadcast_to(fixed[0], fixed.shape)):
+        return _decode_per_message(payloads, n_f64, msgtype)
+    rec = np.ascontiguousarray(mat).reshape(-1).view(_layout(fid, n_f64))
+    stamps = rec["sec"].astype(np.int64) * _NS_PER_S + rec["nanosec"].astype(np.int64)
+    return stamps, _frame_id_str(fid), np.array(rec["values"], dtype=np.float64)
+
+
+def _frame_id_str(fid: bytes) -> str:
+    try:
+        return fid.decode("utf-8")
+    except UnicodeDecodeError:
+        msg = f"frame_id bytes {fid!r} are not UTF-8"
+        raise BagError(msg) from None
+
+
+def _decode_per_message(
+    payloads: Payloads, n_f64: int, msgtype: str
+) -> tuple[npt.NDArray[np.int64], str, npt.NDArray[np.float64]]:
+    """Typestore fallback for payloads that do not share one little-endian layout."""
+    store = typestore()
+    rows = [bytes(p) for p in payloads]
+    stamps = np.empty(len(rows), np.int64)
+    values = np.empty((len(rows), n_f64), np.float64)
+    frame_ids: set[str] = set()
+    for i, raw in enumerate(rows):
+        try:
+            msg = store.deserialize_cdr(raw, msgtype)
+        except Exception as exc:  # rosbags raises assorted errors on malformed data
+            text = f"payload {i} ({len(raw)} bytes) is not a valid {msgtype}: {exc}"
+            raise BagError(text) from None
+        stamps[i] = msg.header.stamp.sec * _NS_PER_S + msg.header.stamp.nanosec
+        frame_ids.add(msg.header.frame_id)
+        values[i] = _flatten(msg, msgtype)
+    if len(frame_ids) > 1:
+        text = f"{msgtype} messages of one topic mix frame_ids {sorted(frame_ids)!r}"
+        raise BagError(text)
+    return stamps, frame_ids.pop(), values
+
+
+def _flatten(msg: Any, msgtype: str) -> list[float]:
+    if msgtype == VECTOR3_STAMPED:
+        return [msg.vector.x, msg.vector.y, msg.vector.z]
+    q, w, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
+    return [
+        q.x,
+        q.y,
+        q.z,
+        q.w,
+        *msg.orientation_covariance,
+        w.x,
+        w.y,
+        w.z,
+        *msg.angular_velocity_covariance,
+        a.x,
+        a.y,
+        a.z,
+        *msg.linear_acceleration_covariance,
+    ]

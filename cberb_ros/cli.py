@@ -1,0 +1,342 @@
+"""The ``cberb`` command line: a thin adapter over the physics core (and the bag tools).
+
+Every subcommand takes ``--json`` (one JSON object on stdout) and ``--set NAME=VALUE`` for
+device overrides, SI units throughout. Bad input prints one line on stderr and exits 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any, NoReturn
+
+import numpy as np
+
+from . import __version__
+from .model import (
+    CberbError,
+    DeviceParameters,
+    OperatingPoint,
+    ParameterError,
+    check_stable,
+    coupled_frequencies,
+    all_coupled_frequencies_hz,
+    exact_pull_in_voltage,
+    instability_region,
+    invert_rate,
+    match_drive_voltage,
+    match_sense_voltage,
+    parse_overrides,
+    split_slope_hz_per_rad_s,
+    whirl_sign,
+)
+from .model.modes import MAX_MODES
+
+EXIT_USAGE = 2
+
+Handler = Callable[[argparse.Namespace], dict[str, Any]]
+
+
+class CliError(CberbError, ValueError):
+    """Bad command-line input."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose errors are one line and exit code 2."""
+
+    def error(self, message: str) -> NoReturn:
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        raise SystemExit(EXIT_USAGE)
+
+
+def finite_float(text: str) -> float:
+    """argparse type: a finite number, with a message naming the value otherwise."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not finite; allowed: a finite number")
+    return value
+
+
+def voltage(text: str) -> float:
+    """argparse type: a finite, non-negative bias voltage."""
+    value = finite_float(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} V is negative; allowed: 0 <= V < pull-in (give the magnitude)"
+        )
+    return value
+
+
+def mode_count(text: str) -> int:
+    """argparse type: number of assumed modes per direction."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not an integer; allowed: 1 to {MAX_MODES}"
+        ) from None
+    if not 1 <= value <= MAX_MODES:
+        raise argparse.ArgumentTypeError(f"{value} modes; allowed: 1 to {MAX_MODES}")
+    return value
+
+
+def whirl_value(text: str) -> int:
+    """argparse type: whirl sign, 1 or -1."""
+    try:
+        value = int(float(text))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}; allowed: 1 or -1") from None
+    if value not in (1, -1) or float(text) != value:
+        raise argparse.ArgumentTypeError(f"{text!r}; allowed: 1 or -1")
+    return value
+
+
+def device_from(args: argparse.Namespace) -> DeviceParameters:
+    """Table 1 with the ``--set`` overrides applied."""
+    return DeviceParameters().with_overrides(parse_overrides(getattr(args, "set", None)))
+
+
+def _bias_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--vdc-drive", type=voltage, default=0.0, metavar="V", help="drive bias, V")
+    p.add_argument("--vdc-sense", type=voltage, default=0.0, metavar="V", help="sense bias, V")
+
+
+def _floats(values: np.ndarray) -> list[float]:
+    return [float(v) for v in np.asarray(values).ravel()]
+
+
+# --- subcommands ---------------------------------------------------------------------------
+
+
+def cmd_pull_in(args: argparse.Namespace) -> dict[str, Any]:
+    device = device_from(args)
+    op = OperatingPoint(device, n_modes=args.modes)
+    return {
+        "drive_v": op.drive.pull_in_v,
+        "sense_v": op.sense.pull_in_v,
+        "n_modes": args.modes,
+        "drive_exact_v": exact_pull_in_voltage(device, "drive"),
+        "sense_exact_v": exact_pull_in_voltage(device, "sense"),
+    }
+
+
+def cmd_modes(args: argparse.Namespace) -> dict[str, Any]:
+    op = OperatingPoint(device_from(args), args.vdc_drive, args.vdc_sense, n_modes=args.modes)
+    return {
+        "drive_hz": _floats(op.uncoupled_frequencies_hz("drive")),
+        "sense_hz": _floats(op.uncoupled_frequencies_hz("sense")),
+        "vdc_drive": op.vdc_drive,
+        "vdc_sense": op.vdc_sense,
+        "n_modes": op.n_modes,
+    }
+
+
+def cmd_frequencies(args: argparse.Namespace) -> dict[str, Any]:
+    op = OperatingPoint(device_from(args), args.vdc_drive, args.vdc_sense, n_modes=args.modes)
+    omega = np.asarray(args.omega, dtype=float)
+    check_stable(op, omega)
+    if op.n_modes == 1:
+        sweep = coupled_frequencies(op, omega)
+        lower, upper = sweep.lower_hz, sweep.upper_hz
+    else:
+        freqs = all_coupled_frequencies_hz(op, omega)
+        lower, upper = freqs[:, 0], freqs[:, 1]
+    return {
+        "omega_rad_s": _floats(omega),
+        "lower_hz": _floats(lower),
+        "upper_hz": _floats(upper),
+        "split_hz": _floats(upper - lower),
+        "whirl": [int(w) for w in whirl_sign(op, omega)],
+        "vdc_drive": op.vdc_drive,
+        "vdc_sense": op.vdc_sense,
+        "n_modes": op.n_modes,
+    }
+
+
+def cmd_invert(args: argparse.Namespace) -> dict[str, Any]:
+    op = OperatingPoint(device_from(args), args.vdc_drive, args.vdc_sense)
+    rate = float(invert_rate(op, args.lower_hz, args.upper_hz, args.whirl))
+    return {"omega_rad_s": rate, "vdc_drive": op.vdc_drive, "vdc_sense": op.vdc_sense}
+
+
+def cmd_match(args: argparse.Namespace) -> dict[str, Any]:
+    device = device_from(args)
+    if (args.vdc_sense is None) == (args.vdc_drive is None):
+        raise CliError("give exactly one of --vdc-sense V or --vdc-drive V")
+    if args.vdc_sense is not None:
+        vs = args.vdc_sense
+        vd = match_drive_voltage(device, vs, args.modes)
+    else:
+        vd = args.vdc_drive
+        vs = match_sense_voltage(device, vd, args.modes)
+    op = OperatingPoint(device, vd, vs, n_modes=args.modes)
+    zero = coupled_frequencies(op, 0.0)
+    return {
+        "vdc_drive": vd,
+        "vdc_sense": vs,
+        "split_hz": float(zero.split_hz),
+        "frequency_hz": float(op.uncoupled_frequencies_hz("sense")[0]),
+        "slope_hz_per_rad_s": float(split_slope_hz_per_rad_s(op, 1.0)),
+    }
+
+
+def cmd_figures(args: argparse.Namespace) -> dict[str, Any]:
+    from .figures import write_figures
+
+    written = write_figures(args.out, device_from(args), progress=not args.quiet)
+    return {"out": str(args.out), "files": [str(p) for p in written]}
+
+
+def cmd_reproduce(args: argparse.Namespace) -> dict[str, Any]:
+    from .figures import reproduction_table
+
+    return {"rows": reproduction_table(device_from(args))}
+
+
+def cmd_stability(args: argparse.Namespace) -> dict[str, Any]:
+    op = OperatingPoint(device_from(args), args.vdc_drive, args.vdc_sense)
+    region = instability_region(op)
+    return {
+        "unstable_rad_s": [[lo, hi if math.isfinite(hi) else None] for lo, hi in region],
+        "vdc_drive": op.vdc_drive,
+        "vdc_sense": op.vdc_sense,
+    }
+
+
+# --- parser ---------------------------------------------------------------------------------
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The full ``cberb`` parser (bag subcommands are added when their package provides them)."""
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    common.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="override a device parameter (SI), e.g. --set youngs_modulus=169e9",
+    )
+    parser = _Parser(
+        prog="cberb",
+        description="CBERB frequency-modulated MEMS gyroscope: physics, figures and bags.",
+    )
+    parser.add_argument("--version", action="version", version=f"cberb_ros {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="SUBCOMMAND", parser_class=_Parser)
+    sub.required = True
+
+    p = sub.add_parser("pull-in", parents=[common], help="static pull-in voltages")
+    p.add_argument("--modes", type=mode_count, default=1, help="assumed modes per direction")
+    p.set_defaults(handler=cmd_pull_in)
+
+    p = sub.add_parser("modes", parents=[common], help="uncoupled natural frequencies at rest")
+    p.add_argument("--modes", type=mode_count, default=1, help="modes per direction (N)")
+    _bias_options(p)
+    p.set_defaults(handler=cmd_modes)
+
+    p = sub.add_parser("frequencies", parents=[common], help="coupled frequencies vs spin rate")
+    p.add_argument("--omega", type=finite_float, nargs="+", required=True, metavar="W",
+                   help="spin rates, rad/s")
+    p.add_argument("--modes", type=mode_count, default=1, help="modes per direction")
+    _bias_options(p)
+    p.set_defaults(handler=cmd_frequencies)
+
+    p = sub.add_parser("invert", parents=[common], help="spin rate from the two frequencies")
+    p.add_argument("--lower-hz", type=finite_float, required=True, metavar="F")
+    p.add_argument("--upper-hz", type=finite_float, required=True, metavar="F")
+    p.add_argument("--whirl", type=whirl_value, default=1, metavar="1|-1",
+                   help="whirl sign of the lower mode as the simulator reports it")
+    _bias_options(p)
+    p.set_defaults(handler=cmd_invert)
+
+    p = sub.add_parser("match", parents=[common], help="bias that matches the two modes")
+    p.add_argument("--vdc-sense", type=voltage, metavar="V", help="given sense bias, V")
+    p.add_argument("--vdc-drive", type=voltage, metavar="V", help="given drive bias, V")
+    p.add_argument("--modes", type=mode_count, default=1, help="modes per direction")
+    p.set_defaults(handler=cmd_match)
+
+    p = sub.add_parser("stability", parents=[common], help="instability region of the spin rate")
+    _bias_options(p)
+    p.set_defaults(handler=cmd_stability)
+
+    p = sub.add_parser("figures", parents=[common], help="the paper's Figs. 2 to 7 (PNG + CSV)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(handler=cmd_figures)
+
+    p = sub.add_parser("reproduce", parents=[common], help="reproduction table against the paper")
+    p.set_defaults(handler=cmd_reproduce)
+
+    for register in _extensions():
+        register(sub, common)
+    return parser
+
+
+def _extensions() -> list[Callable[[Any, argparse.ArgumentParser], None]]:
+    """Subcommand registrars of other subpackages (bags, demo), imported lazily."""
+    out = []
+    for module_name in ("cberb_ros.bags.commands", "cberb_ros.demo"):
+        try:
+            module = __import__(module_name, fromlist=["register"])
+        except ModuleNotFoundError as exc:
+            if exc.name and module_name.startswith(exc.name):
+                continue
+            raise
+        out.append(module.register)
+    return out
+
+
+def _print_human(result: dict[str, Any]) -> None:
+    if "rows" in result:
+        rows = result["rows"]
+        widths = [max(len(str(r[k])) for r in rows + [dict.fromkeys(r, k) for r in rows[:1]])
+                  for k in rows[0]]
+        keys = list(rows[0])
+        print("  ".join(k.ljust(w) for k, w in zip(keys, widths, strict=True)))
+        for r in rows:
+            print("  ".join(str(r[k]).ljust(w) for k, w in zip(keys, widths, strict=True)))
+        return
+    for key, value in result.items():
+        if isinstance(value, float):
+            value = f"{value:.10g}"
+        elif isinstance(value, list) and value and isinstance(value[0], float):
+            value = " ".join(f"{v:.10g}" for v in value)
+        print(f"{key}: {value}")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``cberb``; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        result = args.handler(args)
+    except (CberbError, ValueError) as exc:
+        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        sys.stderr.write(f"cberb {args.command}: error: {message}\n")
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        sys.stderr.write(f"cberb {args.command}: interrupted\n")
+        return 130
+    if result is None:
+        return 0
+    exit_code = int(result.pop("_exit_code", 0))
+    if args.json:
+        json.dump(result, sys.stdout, allow_nan=False)
+        sys.stdout.write("\n")
+    else:
+        _print_human(result)
+    return exit_code
+
+
+def entry() -> None:
+    """Console-script wrapper."""
+    raise SystemExit(main())
+
+
+__all__ = ["build_parser", "main", "ParameterError"]

@@ -1,0 +1,102 @@
+"""Static deflection of the end body under a DC bias and the pull-in voltage.
+
+The electrode pulls the body's centre of mass with the parallel-plate force
+F = eps A V^2 / (2 (g - d)^2). With the beam's compliance c at the centre of mass
+(c = d / F), equilibrium is the cubic u (1 - u)^2 = r, u = d / g, r = c eps A V^2 / (2 g^3).
+It has a root u <= 1/3 while r <= 4/27; r = 4/27 is pull-in.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import ParameterError, PullInError
+from .parameters import DeviceParameters, check_finite
+
+__all__ = [
+    "exact_compliance",
+    "pull_in_voltage",
+    "static_deflection",
+    "electrostatic_stiffness",
+]
+
+_R_PULL_IN = 4.0 / 27.0
+
+
+def exact_compliance(device: DeviceParameters, bending_stiffness: float) -> float:
+    """Beam-theory compliance (m/N) at the body's centre of mass for a force there.
+
+    Tip force F and moment F e give d = F (L^3/3 + e L^2 + e^2 L) / (E I).
+    """
+    length, e = device.beam_length, device.eccentricity
+    return (length**3 / 3 + e * length**2 + e**2 * length) / bending_stiffness
+
+
+def pull_in_voltage(device: DeviceParameters, compliance_m_per_n: float) -> float:
+    """Static pull-in voltage (V) of an electrode acting on a spring of this compliance."""
+    g = device.gap
+    return math.sqrt(8 * g**3 / (27 * compliance_m_per_n * device.permittivity * device.electrode_area))
+
+
+def static_deflection(
+    device: DeviceParameters,
+    compliance_m_per_n: float,
+    vdc: ArrayLike,
+    *,
+    name: str = "vdc",
+) -> NDArray[np.float64]:
+    """Stable static deflection d (m) of the centre of mass toward the electrode.
+
+    Raises:
+        PullInError: a voltage at or beyond pull-in (no equilibrium), naming the limit.
+        ParameterError: a NaN, infinite or negative voltage.
+    """
+    v = np.asarray(vdc, dtype=float)
+    if not np.all(np.isfinite(v)):
+        bad = v[~np.isfinite(v)].flat[0]
+        raise ParameterError(f"{name}={bad!r} is not finite; allowed: 0 <= {name} < pull-in")
+    if np.any(v < 0):
+        bad = v[v < 0].flat[0]
+        raise ParameterError(
+            f"{name}={bad:g} V is negative; allowed: 0 <= {name} < pull-in "
+            "(the force depends on V^2, give the magnitude)"
+        )
+    g = device.gap
+    r = compliance_m_per_n * device.permittivity * device.electrode_area * v**2 / (2 * g**3)
+    if np.any(r >= _R_PULL_IN):
+        limit = pull_in_voltage(device, compliance_m_per_n)
+        bad = float(v[r >= _R_PULL_IN].flat[0])
+        raise PullInError(
+            f"{name}={bad:.6g} V is at or beyond pull-in at {limit:.6g} V; "
+            f"allowed: 0 <= {name} < {limit:.6g} V"
+        )
+    # Smallest root of u^3 - 2u^2 + u - r = 0 in closed (trigonometric) form.
+    theta = np.arccos(np.clip(13.5 * r - 1.0, -1.0, 1.0))
+    u = (4.0 / 3.0) * np.cos(theta / 6.0 - 2.0 * np.pi / 3.0) ** 2
+    # Newton polish for full relative accuracy at small r (where arccos loses digits).
+    for _ in range(2):
+        f = u * (1 - u) ** 2 - r
+        df = (1 - u) * (1 - 3 * u)
+        safe = df > 1e-6
+        u = np.where(safe, u - f / np.where(safe, df, 1.0), u)
+    return np.asarray(u * g)
+
+
+def electrostatic_stiffness(
+    device: DeviceParameters, deflection_m: ArrayLike, vdc: ArrayLike
+) -> NDArray[np.float64]:
+    """Negative stiffness eps A V^2 / (g - d)^3 (N/m) linearised at the equilibrium."""
+    d = np.asarray(deflection_m, dtype=float)
+    v = np.asarray(vdc, dtype=float)
+    return np.asarray(device.permittivity * device.electrode_area * v**2 / (device.gap - d) ** 3)
+
+
+def validate_voltage(name: str, value: float) -> float:
+    """A bias voltage must be a finite, non-negative number."""
+    v = check_finite(name, value, unit="V", non_negative=True)
+    if v < 0:  # pragma: no cover - check_finite already refuses
+        raise ParameterError(f"{name}={v:g} V is negative")
+    return v

@@ -1,0 +1,178 @@
+"""colcon builds the package into a workspace, and `ros2 run` would find its executables.
+
+colcon runs under this interpreter (the venv's, with the ROS 2 PyPI wheels), so its
+ament_python task invokes ``setup.py`` with the same python and the installed scripts'
+shebang points back at it.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("colcon_core", reason="colcon-core is in the [test] extra")
+pytest.importorskip("colcon_ros", reason="colcon-ros is in the [test] extra")
+ament_packages = pytest.importorskip("ament_index_python.packages")
+
+REPO = Path(__file__).resolve().parents[1]
+PACKAGE = "cberb_ros"
+EXECUTABLES = ("cberb", "gyro_sim", "rate_estimator")
+
+# Top-level entries of the repository that are not part of the package source.
+_NOT_SOURCE = {
+    ".git",
+    ".venv",
+    "build",
+    "install",
+    "log",
+    ".mypy_cache",
+    ".ruff_cache",
+    ".pytest_cache",
+    ".hypothesis",
+}
+
+pytestmark = pytest.mark.timeout(180)
+
+
+def _ignore(directory: str, names: list[str]) -> set[str]:
+    ignored = {n for n in names if n == "__pycache__" or n.endswith(".egg-info")}
+    if Path(directory) == REPO:
+        ignored |= _NOT_SOURCE & set(names)
+    return ignored
+
+
+def _colcon(args: list[str], *, cwd: Path, env: dict[str, str]) -> subprocess.CompletedProcess[str]:
+    # `python -c` rather than the `colcon` script on PATH guarantees this interpreter.
+    runner = "import sys; from colcon_core.command import main; sys.argv[0] = 'colcon'; "
+    runner += "sys.exit(main())"
+    return subprocess.run(
+        [sys.executable, "-c", runner, *args],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=150,
+        check=False,
+    )
+
+
+class Workspace:
+    """A built colcon workspace (isolated install layout)."""
+
+    def __init__(self, root: Path) -> None:
+        self.root = root
+        self.install_base = root / "install"
+        self.prefix = self.install_base / PACKAGE
+
+    def env(self) -> dict[str, str]:
+        """Environment as after `source install/setup.bash` on top of this venv."""
+        env = dict(os.environ)
+        underlay = env.get("AMENT_PREFIX_PATH") or sys.prefix
+        env["AMENT_PREFIX_PATH"] = os.pathsep.join([str(self.prefix), underlay])
+        site = self.prefix / "lib" / f"python{sys.version_info.major}.{sys.version_info.minor}"
+        site = site / "site-packages"
+        env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(site), env.get("PYTHONPATH")]))
+        return env
+
+
+@pytest.fixture(scope="module")
+def workspace(tmp_path_factory: pytest.TempPathFactory) -> Workspace:
+    root = tmp_path_factory.mktemp("colcon_ws")
+    shutil.copytree(REPO, root / "src" / PACKAGE, ignore=_ignore, symlinks=True)
+
+    env = dict(os.environ)
+    env["COLCON_HOME"] = str(root / "colcon_home")  # ignore any user defaults.yaml
+    env.pop("COLCON_DEFAULTS_FILE", None)
+    result = _colcon(
+        [
+            "--log-base",
+            str(root / "log"),
+            "build",
+            "--base-paths",
+            str(root / "src"),
+            "--build-base",
+            str(root / "build"),
+            "--install-base",
+            str(root / "install"),
+            "--event-handlers",
+            "console_direct+",
+        ],
+        cwd=root,
+        env=env,
+    )
+    assert result.returncode == 0, f"colcon build failed:\n{result.stdout}\n{result.stderr}"
+    return Workspace(root)
+
+
+def _ros2_run_path(package: str, executable: str) -> Path:
+    """Resolve an executable exactly as `ros2 run` does (ros2run.api.get_executable_path)."""
+    prefix = ament_packages.get_package_prefix(package)
+    return Path(prefix) / "lib" / package / executable
+
+
+@pytest.mark.parametrize("executable", EXECUTABLES)
+def test_ros2_run_finds_executable(
+    workspace: Workspace, executable: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("AMENT_PREFIX_PATH", workspace.env()["AMENT_PREFIX_PATH"])
+    assert Path(ament_packages.get_package_prefix(PACKAGE)) == workspace.prefix
+
+    path = _ros2_run_path(PACKAGE, executable)
+    assert path.is_file(), path
+    assert os.access(path, os.X_OK), path
+    # colcon ran setup.py with this interpreter, so the wrapper runs in this environment.
+    shebang = path.read_text(encoding="utf-8").splitlines()[0]
+    assert os.path.realpath(shebang.removeprefix("#!").strip()) == os.path.realpath(sys.executable)
+
+
+def test_manifest_and_marker_installed(workspace: Workspace) -> None:
+    marker = workspace.prefix / "share" / "ament_index" / "resource_index" / "packages" / PACKAGE
+    assert marker.is_file()
+    assert (workspace.prefix / "share" / PACKAGE / "package.xml").is_file()
+
+
+def test_sample_bags_installed(workspace: Workspace) -> None:
+    bags = sorted(p.name for p in (REPO / "bags").glob("*") if p.is_file())
+    if not bags:
+        pytest.skip("no sample bags in bags/ yet")
+    installed = workspace.prefix / "share" / PACKAGE / "bags"
+    assert sorted(p.name for p in installed.iterdir()) == bags
+
+
+def test_installed_package_shadows_source(workspace: Workspace) -> None:
+    """With the workspace sourced, `import cberb_ros` resolves to the install space."""
+    result = subprocess.run(
+        [sys.executable, "-c", "import cberb_ros; print(cberb_ros.__file__)"],
+        cwd=workspace.root,
+        env=workspace.env(),
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert result.returncode == 0, result.stderr
+    assert Path(result.stdout.strip()).is_relative_to(workspace.prefix), result.stdout
+
+
+def test_installed_cberb_help_runs(workspace: Workspace) -> None:
+    # The only conditional part: cli.py is written separately and may not exist yet.
+    if importlib.util.find_spec("cberb_ros.cli") is None:
+        pytest.skip("cberb_ros.cli does not exist yet")
+    cberb = workspace.prefix / "lib" / PACKAGE / "cberb"
+    result = subprocess.run(
+        [str(cberb), "--help"],
+        cwd=workspace.root,
+        env=workspace.env(),
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "usage" in result.stdout.lower()
