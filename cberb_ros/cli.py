@@ -21,9 +21,9 @@ from .model import (
     DeviceParameters,
     OperatingPoint,
     ParameterError,
+    all_coupled_frequencies_hz,
     check_stable,
     coupled_frequencies,
-    all_coupled_frequencies_hz,
     exact_pull_in_voltage,
     instability_region,
     invert_rate,
@@ -214,7 +214,7 @@ def cmd_stability(args: argparse.Namespace) -> dict[str, Any]:
 
 def build_parser() -> argparse.ArgumentParser:
     """The full ``cberb`` parser (bag subcommands are added when their package provides them)."""
-    common = argparse.ArgumentParser(add_help=False)
+    common = _Parser(add_help=False)
     common.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     common.add_argument(
         "--set",
@@ -241,8 +241,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(handler=cmd_modes)
 
     p = sub.add_parser("frequencies", parents=[common], help="coupled frequencies vs spin rate")
-    p.add_argument("--omega", type=finite_float, nargs="+", required=True, metavar="W",
-                   help="spin rates, rad/s")
+    p.add_argument(
+        "--omega",
+        type=finite_float,
+        nargs="+",
+        required=True,
+        metavar="W",
+        help="spin rates, rad/s",
+    )
     p.add_argument("--modes", type=mode_count, default=1, help="modes per direction")
     _bias_options(p)
     p.set_defaults(handler=cmd_frequencies)
@@ -250,8 +256,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("invert", parents=[common], help="spin rate from the two frequencies")
     p.add_argument("--lower-hz", type=finite_float, required=True, metavar="F")
     p.add_argument("--upper-hz", type=finite_float, required=True, metavar="F")
-    p.add_argument("--whirl", type=whirl_value, default=1, metavar="1|-1",
-                   help="whirl sign of the lower mode as the simulator reports it")
+    p.add_argument(
+        "--whirl",
+        type=whirl_value,
+        default=1,
+        metavar="1|-1",
+        help="whirl sign of the lower mode as the simulator reports it",
+    )
     _bias_options(p)
     p.set_defaults(handler=cmd_invert)
 
@@ -295,8 +306,10 @@ def _extensions() -> list[Callable[[Any, argparse.ArgumentParser], None]]:
 def _print_human(result: dict[str, Any]) -> None:
     if "rows" in result:
         rows = result["rows"]
-        widths = [max(len(str(r[k])) for r in rows + [dict.fromkeys(r, k) for r in rows[:1]])
-                  for k in rows[0]]
+        widths = [
+            max(len(str(r[k])) for r in rows + [dict.fromkeys(r, k) for r in rows[:1]])
+            for k in rows[0]
+        ]
         keys = list(rows[0])
         print("  ".join(k.ljust(w) for k, w in zip(keys, widths, strict=True)))
         for r in rows:
@@ -340,3 +353,7 @@ def entry() -> None:
 
 
 __all__ = ["build_parser", "main", "ParameterError"]
+
+
+if __name__ == "__main__":
+    entry()

@@ -89,12 +89,16 @@ def _plot_gyro(path: Path, op: OperatingPoint, omega: np.ndarray, title: str) ->
     sweep = coupled_frequencies(op, omega)
     fig, ax = plt.subplots(figsize=(6, 4))
     st = sweep.stable
-    ax.plot(omega[st] / 1e3, np.where(st, sweep.lower_hz, np.nan)[st] / 1e3, ".", ms=1.5,
-            label="lower branch")
-    ax.plot(omega[st] / 1e3, sweep.upper_hz[st] / 1e3, ".", ms=1.5, label="upper branch")
+    ax.plot(omega / 1e3, np.where(st, sweep.lower_hz, np.nan) / 1e3, "-", label="lower branch")
+    ax.plot(omega / 1e3, np.where(st, sweep.upper_hz, np.nan) / 1e3, "-", label="upper branch")
     for lo, hi in instability_region(op):
-        ax.axvspan(lo / 1e3, min(hi, omega[-1]) / 1e3, color="red", alpha=0.15,
-                   label="unstable (divergence)")
+        ax.axvspan(
+            lo / 1e3,
+            min(hi, omega[-1]) / 1e3,
+            color="red",
+            alpha=0.15,
+            label="unstable (divergence)",
+        )
     ax.set_xlabel("spin rate Omega (krad/s)")
     ax.set_ylabel("natural frequency (kHz)")
     ax.set_title(title)
@@ -121,8 +125,9 @@ def _plot_split(path: Path, curves: list[tuple[str, np.ndarray, np.ndarray]], ti
     plt.close(fig)
 
 
-def write_figures(out: str | Path, device: DeviceParameters | None = None, *,
-                  progress: bool = True) -> list[Path]:
+def write_figures(
+    out: str | Path, device: DeviceParameters | None = None, *, progress: bool = True
+) -> list[Path]:
     """Write fig2..fig7 as PNG and CSV into ``out``; returns the files written."""
     import matplotlib
 
@@ -142,11 +147,19 @@ def write_figures(out: str | Path, device: DeviceParameters | None = None, *,
     ):
         data = _bias_sweep(device, n_modes, index, progress, f"{name} bias sweep")
         csv_path = out_dir / f"{name}_{label}_frequency_vs_bias.csv"
-        _write_csv(csv_path, ["sense_v", "sense_hz", "drive_v", "drive_hz"],
-                   [data["sense_v"], data["sense_hz"], data["drive_v"], data["drive_hz"]])
+        _write_csv(
+            csv_path,
+            ["sense_v", "sense_hz", "drive_v", "drive_hz"],
+            [data["sense_v"], data["sense_hz"], data["drive_v"], data["drive_hz"]],
+        )
         png = out_dir / f"{name}_{label}_frequency_vs_bias.png"
-        _plot_bias(png, data, f"Fig. {name[-1]}: {label} natural frequency vs DC bias "
-                   f"({n_modes} mode{'s' if n_modes > 1 else ''})", "frequency (kHz)")
+        _plot_bias(
+            png,
+            data,
+            f"Fig. {name[-1]}: {label} natural frequency vs DC bias "
+            f"({n_modes} mode{'s' if n_modes > 1 else ''})",
+            "frequency (kHz)",
+        )
         done(png, csv_path)
 
     # Figs. 4 and 5: gyroscopic frequencies vs spin rate.
@@ -156,11 +169,18 @@ def write_figures(out: str | Path, device: DeviceParameters | None = None, *,
         op = OperatingPoint(device, vd, vs)
         sweep = coupled_frequencies(op, omega)
         csv_path = out_dir / f"{name}_gyroscopic_frequencies.csv"
-        _write_csv(csv_path, ["omega_rad_s", "lower_hz", "upper_hz", "stable"],
-                   [omega, sweep.lower_hz, sweep.upper_hz, sweep.stable.astype(float)])
+        _write_csv(
+            csv_path,
+            ["omega_rad_s", "lower_hz", "upper_hz", "stable"],
+            [omega, sweep.lower_hz, sweep.upper_hz, sweep.stable.astype(float)],
+        )
         png = out_dir / f"{name}_gyroscopic_frequencies.png"
-        _plot_gyro(png, op, omega, f"Fig. {name[-1]}: gyroscopic frequencies, "
-                   f"V_drive={vd:g} V, V_sense={vs:g} V")
+        _plot_gyro(
+            png,
+            op,
+            omega,
+            f"Fig. {name[-1]}: gyroscopic frequencies, V_drive={vd:g} V, V_sense={vs:g} V",
+        )
         done(png, csv_path)
         bar.update(1)
     bar.close()
@@ -173,12 +193,14 @@ def write_figures(out: str | Path, device: DeviceParameters | None = None, *,
         split = coupled_frequencies(op, omega).split_hz
         csv_path = out_dir / f"{name}_frequency_split.csv"
         m_split = coupled_frequencies(matched, omega).split_hz
-        _write_csv(csv_path, ["omega_rad_s", "split_hz", "matched_split_hz"],
-                   [omega, split, m_split])
+        _write_csv(
+            csv_path, ["omega_rad_s", "split_hz", "matched_split_hz"], [omega, split, m_split]
+        )
         png = out_dir / f"{name}_frequency_split.png"
-        curves = [(f"V_drive={vd:g} V, V_sense={vs:g} V", omega, split),
-                  (f"mode-matched (V_drive={matched.vdc_drive:.4g} V, V_sense=0 V)", omega,
-                   m_split)]
+        curves = [
+            (f"V_drive={vd:g} V, V_sense={vs:g} V", omega, split),
+            (f"mode-matched (V_drive={matched.vdc_drive:.4g} V, V_sense=0 V)", omega, m_split),
+        ]
         _plot_split(png, curves, f"Fig. {name[-1]}: frequency split")
         done(png, csv_path)
     return written
@@ -199,31 +221,73 @@ def reproduction_table(device: DeviceParameters | None = None) -> list[dict[str,
     slope_m = float(split_slope_hz_per_rad_s(matched, 1.0))
     slope_6 = float(split_slope_hz_per_rad_s(op, 1000.0))
     slope_7 = float(split_slope_hz_per_rad_s(op45, 1000.0))
+    dev169_pct = (op169.sense.pull_in_v / PAPER_PULL_IN_V - 1) * 100
     rows = [
-        ("Pull-in voltage, Table 1 (E = 160 GPa)", "35.263 V",
-         f"{op.sense.pull_in_v:.4f} V sense, {op.drive.pull_in_v:.4f} V drive",
-         "cberb pull-in"),
-        ("Pull-in voltage, E = 169 GPa", "35.263 V",
-         f"{op169.sense.pull_in_v:.4f} V ({(op169.sense.pull_in_v / PAPER_PULL_IN_V - 1) * 100:+.3f} %)",
-         "cberb pull-in --set youngs_modulus=169e9"),
-        ("Pull-in, beam-theory limit (n -> inf), E = 160 GPa", "-",
-         f"{exact_pull_in_voltage(device, 'sense'):.4f} V", "cberb pull-in --modes 8"),
-        ("Fig. 2: first frequency at 0 V (sense < drive)", "not tabulated",
-         f"{float(zero.lower_hz):.1f} Hz sense, {float(zero.upper_hz):.1f} Hz drive",
-         "cberb modes"),
-        ("Fig. 2: frequency falls to zero at pull-in", "yes", "yes (f ~ (1 - V/V_PI)^(1/4))",
-         "cberb figures --out docs/figures"),
-        ("Fig. 3: second frequency barely changes to pull-in", "insignificant reduction",
-         "see fig3 CSV", "cberb modes --modes 4 --vdc-sense 34"),
-        ("Fig. 4: branches diverge from unequal values at 0 V", "yes",
-         f"split {float(zero.split_hz):.2f} Hz at rest, grows with Omega", "cberb frequencies --omega 0 1e4"),
-        ("Fig. 5: biased 10 V / 5 V branches approach", "yes",
-         f"split {float(zero45.split_hz):.2f} Hz at rest", "cberb frequencies --vdc-drive 10 --vdc-sense 5 --omega 0"),
-        ("Figs. 6/7: higher split slope at 10 V / 5 V", "Fig. 7 steeper",
-         f"{slope_7:.4f} vs {slope_6:.4f} Hz per rad/s at 1000 rad/s", "cberb figures --out docs/figures"),
-        ("Mode-matched split slope (ours)", "~1/pi Hz per rad/s (notes)",
-         f"{slope_m:.4f} Hz per rad/s at V_drive={matched.vdc_drive:.4f} V", "cberb match --vdc-sense 0"),
-        ("Instability onset at 0 V (ours)", "~1e5 rad/s (notes)", f"{onset:.5g} rad/s",
-         "cberb stability"),
+        (
+            "Pull-in voltage, Table 1 (E = 160 GPa)",
+            "35.263 V",
+            f"{op.sense.pull_in_v:.4f} V sense, {op.drive.pull_in_v:.4f} V drive",
+            "cberb pull-in",
+        ),
+        (
+            "Pull-in voltage, E = 169 GPa",
+            "35.263 V",
+            f"{op169.sense.pull_in_v:.4f} V ({dev169_pct:+.3f} %)",
+            "cberb pull-in --set youngs_modulus=169e9",
+        ),
+        (
+            "Pull-in, beam-theory limit (n -> inf), E = 160 GPa",
+            "-",
+            f"{exact_pull_in_voltage(device, 'sense'):.4f} V",
+            "cberb pull-in --modes 8",
+        ),
+        (
+            "Fig. 2: first frequency at 0 V (sense < drive)",
+            "not tabulated",
+            f"{float(zero.lower_hz):.1f} Hz sense, {float(zero.upper_hz):.1f} Hz drive",
+            "cberb modes",
+        ),
+        (
+            "Fig. 2: frequency falls to zero at pull-in",
+            "yes",
+            "yes (f ~ (1 - V/V_PI)^(1/4))",
+            "cberb figures --out docs/figures",
+        ),
+        (
+            "Fig. 3: second frequency barely changes to pull-in",
+            "insignificant reduction",
+            "see fig3 CSV",
+            "cberb modes --modes 4 --vdc-sense 34",
+        ),
+        (
+            "Fig. 4: branches diverge from unequal values at 0 V",
+            "yes",
+            f"split {float(zero.split_hz):.2f} Hz at rest, grows with Omega",
+            "cberb frequencies --omega 0 1e4",
+        ),
+        (
+            "Fig. 5: biased 10 V / 5 V branches approach",
+            "yes",
+            f"split {float(zero45.split_hz):.2f} Hz at rest",
+            "cberb frequencies --vdc-drive 10 --vdc-sense 5 --omega 0",
+        ),
+        (
+            "Figs. 6/7: higher split slope at 10 V / 5 V",
+            "Fig. 7 steeper",
+            f"{slope_7:.4f} vs {slope_6:.4f} Hz per rad/s at 1000 rad/s",
+            "cberb figures --out docs/figures",
+        ),
+        (
+            "Mode-matched split slope (ours)",
+            "~1/pi Hz per rad/s (notes)",
+            f"{slope_m:.4f} Hz per rad/s at V_drive={matched.vdc_drive:.4f} V",
+            "cberb match --vdc-sense 0",
+        ),
+        (
+            "Instability onset at 0 V (ours)",
+            "~1e5 rad/s (notes)",
+            f"{onset:.5g} rad/s",
+            "cberb stability",
+        ),
     ]
     return [dict(zip(("quantity", "paper", "ours", "command"), r, strict=True)) for r in rows]

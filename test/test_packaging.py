@@ -152,6 +152,17 @@ def test_console_scripts_in_installed_metadata() -> None:
     assert scripts == CONSOLE_SCRIPTS
 
 
+def test_every_source_folder_is_a_package() -> None:
+    """find_packages() skips folders without __init__.py, so colcon would not install them.
+
+    (The editable install used for development hides this: it maps the whole tree.)
+    """
+    source = REPO / PACKAGE
+    folders = {p.parent for p in source.rglob("*.py") if "__pycache__" not in p.parts}
+    missing = sorted(str(f.relative_to(REPO)) for f in folders if not (f / "__init__.py").is_file())
+    assert not missing, f"folders with modules but no __init__.py: {missing}"
+
+
 def test_ci_entry_point_is_executable() -> None:
     assert os.access(REPO / ".ci" / "run", os.X_OK)
 

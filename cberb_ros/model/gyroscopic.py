@@ -58,9 +58,11 @@ def stable_mask(op: OperatingPoint, omega_rad_s: ArrayLike) -> NDArray[np.bool_]
     k_q = c.k_q - u * c.a_q
     e = k_p * k_q
     c2 = c.c20 + c.c21 * u
-    disc = (c.delta0 + c.delta1 * u) ** 2 + 2 * u * c.g**2 * (c.sigma0 + c.sigma1 * u) + (
-        u * c.g**2
-    ) ** 2
+    disc = (
+        (c.delta0 + c.delta1 * u) ** 2
+        + 2 * u * c.g**2 * (c.sigma0 + c.sigma1 * u)
+        + (u * c.g**2) ** 2
+    )
     return np.asarray((e > 0) & (c2 > 0) & (disc >= 0))
 
 

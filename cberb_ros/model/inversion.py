@@ -33,7 +33,9 @@ __all__ = [
 DEFAULT_SUM_TOLERANCE = 1e-3
 
 
-def _as_freqs(lower_hz: ArrayLike, upper_hz: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _as_freqs(
+    lower_hz: ArrayLike, upper_hz: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     lo = np.asarray(lower_hz, dtype=float)
     hi = np.asarray(upper_hz, dtype=float)
     for name, arr in (("lower_hz", lo), ("upper_hz", hi)):
@@ -82,12 +84,19 @@ def invert_rate_unchecked(
         sum_model = (c.c20 + c.c21 * u) / c.c4
         rel = np.abs(sum_meas - sum_model) / sum_model
     valid = (
-        np.isfinite(lo) & np.isfinite(hi) & (lo > 0) & (hi >= lo) & (disc >= 0) & (u >= -1e-30)
+        np.isfinite(lo)
+        & np.isfinite(hi)
+        & (lo > 0)
+        & (hi >= lo)
+        & (disc >= 0)
+        & (u >= -1e-30)
         & (rel <= DEFAULT_SUM_TOLERANCE)
     )
     rate = np.sqrt(np.where(valid, np.maximum(u, 0.0), 0.0)) / t
     sign = np.sign(np.asarray(whirl, dtype=float)) * math.copysign(1.0, c.g)
-    return np.asarray(np.where(valid, rate * np.where(sign == 0, 1.0, sign), 0.0)), np.asarray(valid)
+    return np.asarray(np.where(valid, rate * np.where(sign == 0, 1.0, sign), 0.0)), np.asarray(
+        valid
+    )
 
 
 def invert_rate(
@@ -154,7 +163,7 @@ def _match(
     tuned = Direction.DRIVE if fixed is Direction.SENSE else Direction.SENSE
     kw_fixed = "vdc_sense" if fixed is Direction.SENSE else "vdc_drive"
     kw_tuned = "vdc_drive" if fixed is Direction.SENSE else "vdc_sense"
-    base = OperatingPoint(device, n_modes=n_modes, **{kw_fixed: fixed_v})
+    base = OperatingPoint(device, n_modes=n_modes).with_bias(**{kw_fixed: fixed_v})
     target = _first_uncoupled_hz(base, fixed)
     tuned_model = base.drive if tuned is Direction.DRIVE else base.sense
     vpi = tuned_model.pull_in_v
@@ -167,10 +176,10 @@ def _match(
         return 0.0
     if g0 < 0:
         raise ParameterError(
-            f"{kw_fixed}={fixed_v:g} V leaves the {fixed.value} frequency at {target:.6g} Hz, above "
-            f"the unbiased {tuned.value} frequency {target + g0:.6g} Hz; bias can only lower a "
-            f"frequency, so no {kw_tuned} matches it; allowed: a {kw_fixed} that lowers the "
-            f"{fixed.value} frequency below {target + g0:.6g} Hz"
+            f"{kw_fixed}={fixed_v:g} V leaves the {fixed.value} frequency at {target:.6g} Hz, "
+            f"above the unbiased {tuned.value} frequency {target + g0:.6g} Hz; bias can only "
+            f"lower a frequency, so no {kw_tuned} matches it; allowed: a {kw_fixed} that lowers "
+            f"the {fixed.value} frequency below {target + g0:.6g} Hz"
         )
     hi = vpi * (1 - 1e-12)
     return float(brentq(gap, 0.0, hi, xtol=1e-13, rtol=1e-15, maxiter=200))

@@ -11,7 +11,7 @@ Tip conditions (Hamilton's principle with the body's kinetic energy
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 from functools import lru_cache
 
 import numpy as np
@@ -37,7 +37,7 @@ MAX_MODES = 8
 _QUAD_POINTS = 96
 
 
-class Direction(str, Enum):
+class Direction(StrEnum):
     """Bending direction: sense is v along axis 2, drive is w along axis 3."""
 
     SENSE = "sense"
@@ -183,9 +183,7 @@ def _find_roots(n: int, mh: float, eh: float, jh: float) -> NDArray[np.float64]:
 
 
 @lru_cache(maxsize=256)
-def _exact_modes_cached(
-    direction: Direction, n: int, mh: float, eh: float, jh: float
-) -> ModeSet:
+def _exact_modes_cached(direction: Direction, n: int, mh: float, eh: float, jh: float) -> ModeSet:
     lambdas = _find_roots(n, mh, eh, jh)
     coeffs = np.empty((n, 2))
     for i, lam in enumerate(lambdas):
@@ -219,7 +217,5 @@ def natural_frequencies_hz(
     """Exact uncoupled natural frequencies (Omega = 0, V = 0), Hz, ascending."""
     modes = exact_modes(device, direction, n_modes)
     props = direction_properties(device, direction)
-    scale = np.sqrt(
-        props.bending_stiffness / (device.beam_mass_per_length * device.beam_length**4)
-    )
+    scale = np.sqrt(props.bending_stiffness / (device.beam_mass_per_length * device.beam_length**4))
     return np.asarray(modes.lambdas**2 * scale / (2 * np.pi))

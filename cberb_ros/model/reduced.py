@@ -24,7 +24,12 @@ from .modes import Direction, ModeSet, direction_properties, exact_modes, integr
 from .parameters import DeviceParameters, check_finite
 from .statics import electrostatic_stiffness, exact_compliance, pull_in_voltage, static_deflection
 
-__all__ = ["OperatingPoint", "DirectionModel", "CharacteristicCoefficients", "exact_pull_in_voltage"]
+__all__ = [
+    "OperatingPoint",
+    "DirectionModel",
+    "CharacteristicCoefficients",
+    "exact_pull_in_voltage",
+]
 
 
 @dataclass(frozen=True)
@@ -132,7 +137,6 @@ def _direction_model(
     props = direction_properties(device, direction)
     modes = exact_modes(device, direction, n_modes)
     length = device.beam_length
-    j11, j22, j33 = device.body_inertias
     body_rot = props.body_rotary_inertia
     lam0 = integrals(modes, modes, 0, 0)
     lam1 = integrals(modes, modes, 1, 1)
@@ -197,10 +201,14 @@ class OperatingPoint:
 
     def __post_init__(self) -> None:
         object.__setattr__(
-            self, "vdc_drive", check_finite("vdc_drive", self.vdc_drive, unit="V", non_negative=True)
+            self,
+            "vdc_drive",
+            check_finite("vdc_drive", self.vdc_drive, unit="V", non_negative=True),
         )
         object.__setattr__(
-            self, "vdc_sense", check_finite("vdc_sense", self.vdc_sense, unit="V", non_negative=True)
+            self,
+            "vdc_sense",
+            check_finite("vdc_sense", self.vdc_sense, unit="V", non_negative=True),
         )
         q = float(self.quality_factor)
         if math.isnan(q) or q <= 0.5:
@@ -295,7 +303,9 @@ class OperatingPoint:
         w2, _ = _generalised_eigh(dm.stiffness, dm.mass)
         return np.asarray(np.sqrt(np.clip(w2, 0.0, None)) / (2 * np.pi * self.time_ref_s))
 
-    def with_bias(self, *, vdc_drive: float | None = None, vdc_sense: float | None = None) -> OperatingPoint:
+    def with_bias(
+        self, *, vdc_drive: float | None = None, vdc_sense: float | None = None
+    ) -> OperatingPoint:
         """Same device and options at other bias voltages."""
         return OperatingPoint(
             self.device,

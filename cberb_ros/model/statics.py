@@ -38,7 +38,9 @@ def exact_compliance(device: DeviceParameters, bending_stiffness: float) -> floa
 def pull_in_voltage(device: DeviceParameters, compliance_m_per_n: float) -> float:
     """Static pull-in voltage (V) of an electrode acting on a spring of this compliance."""
     g = device.gap
-    return math.sqrt(8 * g**3 / (27 * compliance_m_per_n * device.permittivity * device.electrode_area))
+    return math.sqrt(
+        8 * g**3 / (27 * compliance_m_per_n * device.permittivity * device.electrode_area)
+    )
 
 
 def static_deflection(
