@@ -278,10 +278,7 @@ def _decode(
     fid_len = int(mat[0, 12:16].view("<u4")[0])
     fid = bytes(mat[0, 16 : 16 + max(fid_len - 1, 0)])
     if fid_len < 1 or mat.shape[1] != _payload_size(fid, n_f64):
-        msg = (
-            f"{mat.shape[1]}-byte payload is not a {msgtype} "
-            f"(frame_id length field {fid_len})"
-        )
+        msg = f"{mat.shape[1]}-byte payload is not a {msgtype} (frame_id length field {fid_len})"
         raise BagError(msg)
     # One layout for the topic: every row must repeat header, frame_id and its NUL.
     fixed = mat[:, np.r_[0:4, 12 : 16 + fid_len]]

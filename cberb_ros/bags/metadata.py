@@ -177,9 +177,7 @@ class BagMetadata:
 
     def to_dict(self) -> dict[str, Any]:
         """The ``rosbag2_bagfile_information`` mapping."""
-        counts = self.file_message_counts or (self.message_count,) * bool(
-            self.relative_file_paths
-        )
+        counts = self.file_message_counts or (self.message_count,) * bool(self.relative_file_paths)
         return {
             "version": METADATA_VERSION,
             "storage_identifier": self.storage_identifier,

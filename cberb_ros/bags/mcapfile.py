@@ -1,0 +1,766 @@
+"""MCAP files: a streaming bulk writer, an indexed bulk reader and a tolerant scanner.
+
+The writer builds Message records for a whole batch in one numpy operation and emits a
+Chunk (plus its Message Index records) each time roughly ``chunk_size_bytes`` of records
+are pending, flushing the file after every chunk. A process killed mid-recording
+therefore loses at most the pending chunk; everything before it is complete records.
+Structural records (header, schema, channel, summary, footer) are serialised with the
+``mcap`` package's record classes.
+
+Readers: :func:`read_indexed` uses the summary's chunk indexes and each chunk's Message
+Index to slice payloads out without a per-record parse; :class:`McapScan` walks records
+with ``mcap.stream_reader.StreamReader`` and stops cleanly at the first incomplete or
+broken record, which is how truncated files are recovered.
+"""
+
+from __future__ import annotations
+
+import struct
+import zlib
+from collections import defaultdict
+from collections.abc import Collection, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, BinaryIO
+
+import numpy as np
+import numpy.typing as npt
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.reader import make_reader
+from mcap.records import (
+    Channel,
+    Chunk,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    Message,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
+from mcap.stream_reader import StreamReader, breakup_chunk
+
+from cberb_ros.bags.errors import BagError
+
+MAGIC = b"\x89MCAP0\r\n"
+DEFAULT_CHUNK_SIZE_BYTES = 64 * 1024
+_FOOTER_BYTES = 1 + 8 + 20  # opcode, length, summary_start, summary_offset_start, crc
+_MESSAGE_HEAD = 1 + 8 + 2 + 4 + 8 + 8  # opcode, length, channel, sequence, log, publish
+_CHUNK_HEAD = struct.Struct("<BQQQQII")  # opcode, length, start, end, size, crc, len('')
+_INDEX_HEAD = struct.Struct("<BQHI")
+_U64_MAX = 2**64 - 1
+
+BytesLike = bytes | bytearray | memoryview
+
+
+def _message_dtype(payload_bytes: int) -> np.dtype[np.void]:
+    """Packed dtype of one Message record carrying a fixed-size payload."""
+    return np.dtype(
+        {
+            "names": ["op", "length", "channel_id", "sequence", "log_time", "publish_time"],
+            "formats": ["u1", "<u8", "<u2", "<u4", "<u8", "<u8"],
+            "offsets": [0, 1, 9, 11, 15, 23],
+            "itemsize": _MESSAGE_HEAD + payload_bytes,
+        }
+    )
+
+
+@dataclass
+class _Pending:
+    """Records waiting for the next chunk, and where each one starts inside it."""
+
+    parts: list[BytesLike] = field(default_factory=list)
+    nbytes: int = 0
+    count: int = 0
+    # Per channel: (log_time_ns, offset-in-chunk) arrays of bulk batches ...
+    bulk: dict[int, list[tuple[npt.NDArray[np.uint64], npt.NDArray[np.uint64]]]] = field(
+        default_factory=lambda: defaultdict(list)
+    )
+    # ... and (channel_id, log_time_ns, offset) of single messages.
+    single: list[tuple[int, int, int]] = field(default_factory=list)
+    start_ns: int = _U64_MAX
+    end_ns: int = 0
+
+
+class McapStreamWriter:
+    """Chunked, indexed MCAP writer for bulk batches (lifecycle: add..., flush, finish).
+
+    Args:
+        path: File to create; it must not exist.
+        chunk_size_bytes: Uncompressed size at which a chunk is closed and flushed.
+        profile: MCAP profile (``ros2`` for rosbag2).
+        library: Writer identification stored in the header.
+    """
+
+    def __init__(
+        self,
+        path: Path,
+        *,
+        chunk_size_bytes: int = DEFAULT_CHUNK_SIZE_BYTES,
+        profile: str = "ros2",
+        library: str = "cberb_ros",
+    ) -> None:
+        if chunk_size_bytes < 1:
+            msg = f"chunk_size_bytes {chunk_size_bytes} must be >= 1"
+            raise BagError(msg)
+        self.path = path
+        try:
+            self._file: BinaryIO = path.open("xb")
+        except OSError as exc:
+            msg = f"{path}: cannot create MCAP file: {exc.strerror or exc}"
+            raise BagError(msg) from None
+        self._chunk_size = chunk_size_bytes
+        self._pos = 0
+        self._schemas: list[Schema] = []
+        self._channels: dict[int, Channel] = {}
+        self._sequence: dict[int, int] = {}
+        self._chunk_indexes: list[ChunkIndex] = []
+        self._metadata_indexes: list[MetadataIndex] = []
+        self._pending = _Pending()
+        self.channel_message_counts: dict[int, int] = {}
+        self.message_start_ns = _U64_MAX
+        self.message_end_ns = 0
+        self.flushed_message_count = 0
+        self._finished = False
+        builder = RecordBuilder()
+        Header(profile=profile, library=library).write(builder)
+        self._write(MAGIC + builder.end())
+        self._file.flush()
+
+    @property
+    def message_count(self) -> int:
+        """Messages accepted so far (flushed or pending)."""
+        return sum(self.channel_message_counts.values())
+
+    def add_schema(self, name: str, encoding: str, data: bytes) -> int:
+        """Register a schema and write it at once; returns its id."""
+        self._check_open()
+        schema = Schema(id=len(self._schemas) + 1, data=data, encoding=encoding, name=name)
+        self._schemas.append(schema)
+        self._write_record(schema)
+        return schema.id
+
+    def add_channel(
+        self, topic: str, message_encoding: str, schema_id: int, metadata: Mapping[str, str]
+    ) -> int:
+        """Register a channel and write it at once; returns its id."""
+        self._check_open()
+        channel = Channel(
+            id=len(self._channels) + 1,
+            topic=topic,
+            message_encoding=message_encoding,
+            metadata=dict(metadata),
+            schema_id=schema_id,
+        )
+        self._channels[channel.id] = channel
+        self._sequence[channel.id] = 0
+        self.channel_message_counts[channel.id] = 0
+        self._write_record(channel)
+        return channel.id
+
+    def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
+        """Write a Metadata record (indexed in the summary)."""
+        self._check_open()
+        offset = self._pos
+        self._write_record(Metadata(name=name, metadata=dict(data)))
+        self._metadata_indexes.append(
+            MetadataIndex(offset=offset, length=self._pos - offset, name=name)
+        )
+
+    def add_message(
+        self,
+        channel_id: int,
+        log_time_ns: int,
+        data: BytesLike,
+        *,
+        publish_time_ns: int | None = None,
+        sequence: int | None = None,
+    ) -> None:
+        """Append one message to the pending chunk."""
+        self._check_channel(channel_id)
+        if not 0 <= log_time_ns <= _U64_MAX:
+            msg = f"log_time_ns {log_time_ns} outside the MCAP range [0, 2**64)"
+            raise BagError(msg)
+        seq = self._sequence[channel_id] if sequence is None else sequence
+        self._sequence[channel_id] = (seq + 1) & 0xFFFFFFFF
+        pend = self._pending
+        head = struct.pack(
+            "<BQHIQQ",
+            Opcode.MESSAGE,
+            22 + len(data),
+            channel_id,
+            seq & 0xFFFFFFFF,
+            log_time_ns,
+            log_time_ns if publish_time_ns is None else publish_time_ns,
+        )
+        pend.single.append((channel_id, log_time_ns, pend.nbytes))
+        pend.parts += (head, data)
+        pend.nbytes += len(head) + len(data)
+        pend.count += 1
+        pend.start_ns = min(pend.start_ns, log_time_ns)
+        pend.end_ns = max(pend.end_ns, log_time_ns)
+        self._count(channel_id, 1, log_time_ns, log_time_ns)
+        if pend.nbytes >= self._chunk_size:
+            self.flush()
+
+    def add_messages(
+        self,
+        channel_id: int,
+        log_time_ns: npt.ArrayLike,
+        payloads: Sequence[BytesLike] | npt.NDArray[np.uint8],
+    ) -> None:
+        """Append a batch of one channel; ``log_time_ns`` is also the publish time.
+
+        Args:
+            channel_id: Registered channel.
+            log_time_ns: Shape (N,), nanoseconds, >= 0.
+            payloads: N serialised messages, or an ``(N, size)`` uint8 array.
+
+        Raises:
+            BagError: Unknown channel, negative time or mismatched lengths.
+        """
+        self._check_channel(channel_id)
+        times = np.asarray(log_time_ns)
+        n = len(payloads)
+        if times.shape != (n,) or (n and times.dtype.kind not in "iu"):
+            msg = f"log_time_ns shape {times.shape} does not match {n} payloads"
+            raise BagError(msg)
+        if n == 0:
+            return
+        if times.min() < 0:
+            msg = f"log_time_ns {times.min()} is negative; MCAP times are unsigned"
+            raise BagError(msg)
+        times = times.astype(np.uint64)
+        matrix = _fixed_matrix(payloads)
+        seq = (self._sequence[channel_id] + np.arange(n, dtype=np.uint64)) & 0xFFFFFFFF
+        self._sequence[channel_id] = int(seq[-1] + 1) & 0xFFFFFFFF
+        if matrix is not None:
+            size = matrix.shape[1]
+            rec = np.empty(n, _message_dtype(size))
+            rec["op"] = Opcode.MESSAGE
+            rec["length"] = 22 + size
+            rec["channel_id"] = channel_id
+            rec["sequence"] = seq
+            rec["log_time"] = times
+            rec["publish_time"] = times
+            flat = rec.view(np.uint8).reshape(n, _MESSAGE_HEAD + size)
+            flat[:, _MESSAGE_HEAD:] = matrix
+            blob = memoryview(flat.reshape(-1))
+            offsets = np.arange(n + 1, dtype=np.uint64) * np.uint64(_MESSAGE_HEAD + size)
+        else:
+            parts: list[BytesLike] = []
+            pack = struct.Struct("<BQHIQQ").pack
+            for data, t, s in zip(payloads, times.tolist(), seq.tolist(), strict=True):
+                parts += (pack(Opcode.MESSAGE, 22 + len(data), channel_id, s, t, t), data)
+            blob = memoryview(b"".join(parts))
+            sizes = np.fromiter((len(p) for p in payloads), np.uint64, n) + _MESSAGE_HEAD
+            offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.uint64)
+        self._count(channel_id, n, int(times.min()), int(times.max()))
+        self._add_bulk(channel_id, times, offsets, blob)
+
+    def flush(self) -> None:
+        """Close the pending chunk, write it with its message indexes, flush the file."""
+        pend = self._pending
+        if not pend.count:
+            return
+        self._pending = _Pending()
+        data = b"".join(pend.parts)
+        index: dict[int, npt.NDArray[np.uint64]] = {}
+        for cid, batches in pend.bulk.items():
+            index[cid] = np.concatenate([np.column_stack(b) for b in batches])
+        if pend.single:
+            single = np.array(pend.single, dtype=np.uint64)
+            for cid in np.unique(single[:, 0]).tolist():
+                rows = single[single[:, 0] == cid, 1:]
+                index[cid] = np.concatenate([index[cid], rows]) if cid in index else rows
+        chunk_start = self._pos
+        self._write(
+            _CHUNK_HEAD.pack(
+                Opcode.CHUNK,
+                40 + len(data),
+                pend.start_ns,
+                pend.end_ns,
+                len(data),
+                zlib.crc32(data),
+                0,
+            )
+            + struct.pack("<Q", len(data))
+        )
+        self._write(data)
+        chunk_end = self._pos
+        offsets: dict[int, int] = {}
+        for cid in sorted(index):
+            entries = index[cid]
+            if np.any(np.diff(entries[:, 0].astype(np.int64)) < 0):
+                entries = entries[np.argsort(entries[:, 0], kind="stable")]
+            offsets[cid] = self._pos
+            body = np.ascontiguousarray(entries, dtype="<u8").tobytes()
+            self._write(
+                _INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 6 + len(body), cid, len(body)) + body
+            )
+        self._file.flush()
+        self._chunk_indexes.append(
+            ChunkIndex(
+                message_start_time=pend.start_ns,
+                message_end_time=pend.end_ns,
+                chunk_start_offset=chunk_start,
+                chunk_length=chunk_end - chunk_start,
+                message_index_offsets=offsets,
+                message_index_length=self._pos - chunk_end,
+                compression="",
+                compressed_size=len(data),
+                uncompressed_size=len(data),
+            )
+        )
+        self.flushed_message_count += pend.count
+
+    def finish(self) -> None:
+        """Flush, write the summary and footer, close the file. Safe to call twice."""
+        if self._finished:
+            return
+        self.flush()
+        self._write_record(DataEnd(data_section_crc=0))
+        summary_start = self._pos
+        builder = RecordBuilder()
+        groups: list[SummaryOffset] = []
+        stats = Statistics(
+            attachment_count=0,
+            channel_count=len(self._channels),
+            channel_message_counts=dict(self.channel_message_counts),
+            chunk_count=len(self._chunk_indexes),
+            message_count=self.message_count,
+            message_end_time=self.message_end_ns if self.message_count else 0,
+            message_start_time=self.message_start_ns if self.message_count else 0,
+            metadata_count=len(self._metadata_indexes),
+            schema_count=len(self._schemas),
+        )
+        for opcode, records in (
+            (Opcode.SCHEMA, self._schemas),
+            (Opcode.CHANNEL, list(self._channels.values())),
+            (Opcode.STATISTICS, [stats]),
+            (Opcode.CHUNK_INDEX, self._chunk_indexes),
+            (Opcode.METADATA_INDEX, self._metadata_indexes),
+        ):
+            if not records:
+                continue
+            start = builder.count
+            for record in records:
+                record.write(builder)
+            groups.append(SummaryOffset(opcode, summary_start + start, builder.count - start))
+        offsets_start = summary_start + builder.count
+        for group in groups:
+            group.write(builder)
+        summary = builder.end()
+        crc = zlib.crc32(summary)
+        crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, offsets_start), crc)
+        footer = RecordBuilder()
+        Footer(
+            summary_start=summary_start, summary_offset_start=offsets_start, summary_crc=crc
+        ).write(footer)
+        self._write(summary + footer.end() + MAGIC)
+        self._file.close()
+        self._finished = True
+
+    def abort(self) -> None:
+        """Close without a summary, as a crash would (pending chunk lost)."""
+        if not self._finished:
+            self._file.close()
+            self._finished = True
+
+    # --- internals ------------------------------------------------------------------
+
+    def _check_open(self) -> None:
+        if self._finished:
+            msg = f"{self.path}: writer already finished"
+            raise BagError(msg)
+
+    def _check_channel(self, channel_id: int) -> None:
+        self._check_open()
+        if channel_id not in self._channels:
+            msg = f"{self.path}: channel id {channel_id} not registered ({sorted(self._channels)})"
+            raise BagError(msg)
+
+    def _count(self, channel_id: int, n: int, start_ns: int, end_ns: int) -> None:
+        self.channel_message_counts[channel_id] += n
+        self.message_start_ns = min(self.message_start_ns, start_ns)
+        self.message_end_ns = max(self.message_end_ns, end_ns)
+
+    def _add_bulk(
+        self,
+        channel_id: int,
+        times: npt.NDArray[np.uint64],
+        offsets: npt.NDArray[np.uint64],
+        blob: memoryview,
+    ) -> None:
+        """Split a batch (record ``i`` at ``blob[offsets[i]:offsets[i+1]]``) into chunks."""
+        n = times.shape[0]
+        i = 0
+        while i < n:
+            pend = self._pending
+            room = max(self._chunk_size - pend.nbytes, 1)
+            # First record whose start lies at or beyond the room left in this chunk.
+            j = int(np.searchsorted(offsets, offsets[i] + np.uint64(room), side="left"))
+            j = min(max(j, i + 1), n)
+            lo, hi = int(offsets[i]), int(offsets[j])
+            part_times = times[i:j]
+            pend.bulk[channel_id].append(
+                (part_times, offsets[i:j] - np.uint64(lo) + np.uint64(pend.nbytes))
+            )
+            pend.parts.append(blob[lo:hi])
+            pend.nbytes += hi - lo
+            pend.count += j - i
+            pend.start_ns = min(pend.start_ns, int(part_times.min()))
+            pend.end_ns = max(pend.end_ns, int(part_times.max()))
+            if pend.nbytes >= self._chunk_size:
+                self.flush()
+            i = j
+
+    def _write_record(self, record: Any) -> None:
+        builder = RecordBuilder()
+        record.write(builder)
+        self._write(builder.end())
+        self._file.flush()
+
+    def _write(self, data: BytesLike) -> None:
+        self._file.write(data)
+        self._pos += len(data)
+
+
+def _fixed_matrix(payloads: Sequence[BytesLike] | npt.NDArray[np.uint8]) -> Any:
+    """Payloads as an ``(N, size)`` uint8 array, or None if their sizes differ."""
+    if isinstance(payloads, np.ndarray):
+        if payloads.ndim != 2 or payloads.dtype != np.uint8:
+            msg = f"payload array must be (N, size) uint8, got {payloads.dtype} {payloads.shape}"
+            raise BagError(msg)
+        return payloads
+    sizes = set(map(len, payloads))
+    if len(sizes) != 1:
+        return None
+    return np.frombuffer(b"".join(payloads), np.uint8).reshape(len(payloads), sizes.pop())
+
+
+# --- reading ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class McapChannel:
+    """A channel with its schema, as found in one file."""
+
+    id: int
+    topic: str
+    message_encoding: str
+    metadata: Mapping[str, str]
+    schema_name: str
+    schema_encoding: str
+    schema_data: bytes
+
+
+@dataclass(frozen=True)
+class ChannelMessages:
+    """Messages of one channel, ordered by log time."""
+
+    log_time_ns: npt.NDArray[np.int64]
+    payloads: list[bytes]
+
+
+def probe_mcap(path: Path) -> bool:
+    """True if ``path`` is a complete MCAP file, False if it is a truncated one.
+
+    A file that is empty or shorter than the magic but agrees with it counts as truncated.
+
+    Raises:
+        BagError: The file cannot be read or does not start with the MCAP magic.
+    """
+    try:
+        with path.open("rb") as f:
+            head = f.read(len(MAGIC))
+            size = f.seek(0, 2)
+            if head != MAGIC[: len(head)]:
+                msg = f"{path}: not an MCAP file (starts with {head!r}, expected {MAGIC!r})"
+                raise BagError(msg)
+            if size < 2 * len(MAGIC) + _FOOTER_BYTES:
+                return False
+            f.seek(size - len(MAGIC) - _FOOTER_BYTES)
+            tail = f.read()
+    except OSError as exc:
+        msg = f"{path}: cannot read: {exc.strerror or exc}"
+        raise BagError(msg) from None
+    return tail[-len(MAGIC) :] == MAGIC and tail[:9] == struct.pack("<BQ", Opcode.FOOTER, 20)
+
+
+def _channels_from(
+    schemas: Mapping[int, Schema], channels: Mapping[int, Channel]
+) -> dict[int, McapChannel]:
+    out = {}
+    for cid, ch in channels.items():
+        schema = schemas.get(ch.schema_id)
+        out[cid] = McapChannel(
+            id=cid,
+            topic=ch.topic,
+            message_encoding=ch.message_encoding,
+            metadata=dict(ch.metadata),
+            schema_name=schema.name if schema else "",
+            schema_encoding=schema.encoding if schema else "",
+            schema_data=bytes(schema.data) if schema else b"",
+        )
+    return out
+
+
+@dataclass
+class McapSummary:
+    """Summary section of a complete file."""
+
+    channels: dict[int, McapChannel]
+    channel_message_counts: dict[int, int]
+    message_start_ns: int
+    message_end_ns: int
+    chunk_indexes: list[ChunkIndex]
+    indexed: bool
+    metadata: dict[str, dict[str, str]]
+
+
+def read_summary(path: Path) -> McapSummary | None:
+    """Summary of a complete file, or None when it has none usable for bulk reading.
+
+    Raises:
+        BagError: The summary is corrupt.
+    """
+    try:
+        with path.open("rb") as f:
+            reader = make_reader(f)
+            summary = reader.get_summary()
+            if summary is None or summary.statistics is None:
+                return None
+            metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+    except Exception as exc:  # the mcap reader raises assorted errors on bad input
+        msg = f"{path}: corrupt MCAP summary: {type(exc).__name__}: {exc}"
+        raise BagError(msg) from None
+    stats = summary.statistics
+    indexed = bool(summary.chunk_indexes) or stats.message_count == 0
+    return McapSummary(
+        channels=_channels_from(summary.schemas, summary.channels),
+        channel_message_counts=dict(stats.channel_message_counts),
+        message_start_ns=stats.message_start_time,
+        message_end_ns=stats.message_end_time,
+        chunk_indexes=sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset),
+        indexed=indexed,
+        metadata=metadata,
+    )
+
+
+def _decompress(path: Path, compression: str, data: bytes, size: int) -> bytes:
+    if compression == "":
+        return data
+    try:
+        if compression == "zstd":
+            import zstandard
+
+            return bytes(zstandard.decompress(data, max_output_size=size))
+        if compression == "lz4":
+            import lz4.frame
+
+            return bytes(lz4.frame.decompress(data))
+    except ImportError:
+        pass
+    except Exception as exc:  # the codecs raise their own error types
+        msg = f"{path}: cannot decompress {compression} chunk: {exc}"
+        raise BagError(msg) from None
+    msg = f"{path}: unsupported chunk compression {compression!r} (supported: '', zstd, lz4)"
+    raise BagError(msg)
+
+
+_BYTES_1_9 = np.arange(1, 9)
+_BYTES_9_11 = np.arange(9, 11)
+_BYTES_15_23 = np.arange(15, 23)
+
+
+def read_indexed(
+    path: Path, summary: McapSummary, channel_ids: Collection[int]
+) -> dict[int, ChannelMessages]:
+    """Bulk-read the given channels of a complete, chunk-indexed file.
+
+    Raises:
+        BagError: A chunk or message index is inconsistent with the records.
+    """
+    wanted = set(channel_ids)
+    times: dict[int, list[npt.NDArray[np.int64]]] = {c: [] for c in wanted}
+    payloads: dict[int, list[bytes]] = {c: [] for c in wanted}
+    with path.open("rb") as f:
+        for ci in summary.chunk_indexes:
+            cids = wanted.intersection(ci.message_index_offsets)
+            if not cids:
+                continue
+            f.seek(ci.chunk_start_offset)
+            buf = f.read(ci.chunk_length + ci.message_index_length)
+            data = _chunk_records(path, ci, buf)
+            u8 = np.frombuffer(data, np.uint8)
+            for cid in cids:
+                rel = ci.message_index_offsets[cid] - ci.chunk_start_offset
+                op, _, index_cid, nbytes = _INDEX_HEAD.unpack_from(buf, rel)
+                if op != Opcode.MESSAGE_INDEX or index_cid != cid or nbytes % 16:
+                    msg = f"{path}: bad message index at byte {ci.message_index_offsets[cid]}"
+                    raise BagError(msg)
+                pairs = np.frombuffer(buf, "<u8", nbytes // 8, rel + _INDEX_HEAD.size)
+                offs = pairs[1::2].astype(np.int64)
+                t, chunk_payloads = _slice_messages(path, data, u8, offs, cid)
+                times[cid].append(t)
+                payloads[cid].extend(chunk_payloads)
+    return {
+        cid: _ordered(
+            np.concatenate(times[cid]) if times[cid] else np.zeros(0, np.int64), payloads[cid]
+        )
+        for cid in wanted
+    }
+
+
+def _chunk_records(path: Path, ci: ChunkIndex, buf: bytes) -> bytes:
+    if len(buf) < 41 or buf[0] != Opcode.CHUNK:
+        msg = f"{path}: no chunk record at byte {ci.chunk_start_offset}"
+        raise BagError(msg)
+    usize, crc, clen = struct.unpack_from("<QII", buf, 25)
+    start = 41 + clen
+    compression = buf[41:start].decode()
+    (size,) = struct.unpack_from("<Q", buf, start)
+    raw = buf[start + 8 : start + 8 + size]
+    data = _decompress(path, compression, raw, usize)
+    if len(raw) != size or len(data) != usize or (crc and zlib.crc32(data) != crc):
+        msg = f"{path}: chunk at byte {ci.chunk_start_offset} is corrupt (size or CRC mismatch)"
+        raise BagError(msg)
+    return data
+
+
+def _slice_messages(
+    path: Path, data: bytes, u8: npt.NDArray[np.uint8], offs: npt.NDArray[np.int64], cid: int
+) -> tuple[npt.NDArray[np.int64], list[bytes]]:
+    """Log times and payloads of the Message records at ``offs`` inside chunk ``data``."""
+    if offs.size == 0:
+        return np.zeros(0, np.int64), []
+    if offs.min() < 0 or offs.max() + _MESSAGE_HEAD > len(data):
+        msg = f"{path}: message index points outside its chunk"
+        raise BagError(msg)
+    lengths = u8[offs[:, None] + _BYTES_1_9].view("<u8")[:, 0].astype(np.int64)
+    channel = u8[offs[:, None] + _BYTES_9_11].view("<u2")[:, 0]
+    ends = offs + 9 + lengths
+    if (
+        np.any(u8[offs] != Opcode.MESSAGE)
+        or np.any(channel != cid)
+        or np.any(lengths < 22)
+        or ends.max() > len(data)
+    ):
+        msg = f"{path}: message index of channel {cid} does not match the chunk's records"
+        raise BagError(msg)
+    log = u8[offs[:, None] + _BYTES_15_23].view("<u8")[:, 0].astype(np.int64)
+    starts = (offs + _MESSAGE_HEAD).tolist()
+    return log, [data[s:e] for s, e in zip(starts, ends.tolist(), strict=True)]
+
+
+def _ordered(log: npt.NDArray[np.int64], payloads: list[bytes]) -> ChannelMessages:
+    """Stable sort by log time, skipped when already ordered (the usual case)."""
+    if log.size > 1 and np.any(np.diff(log) < 0):
+        order = np.argsort(log, kind="stable")
+        return ChannelMessages(log[order], [payloads[i] for i in order.tolist()])
+    return ChannelMessages(log, payloads)
+
+
+class McapScan:
+    """Walk the records of a possibly truncated file; stop at the first broken record.
+
+    Iterating yields Schema, Channel, Message and Metadata records in file order (chunk
+    contents only once the whole chunk is intact). Afterwards ``complete`` tells whether
+    the footer was reached, ``valid_bytes`` where the last intact record ends and
+    ``error`` why the walk stopped early.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.complete = False
+        self.valid_bytes = 0
+        self.file_size = 0
+        self.error = ""
+
+    def __iter__(self) -> Iterator[Schema | Channel | Message | Metadata]:
+        """Records in file order."""
+        try:
+            with self.path.open("rb") as f:
+                self.file_size = f.seek(0, 2)
+                f.seek(0)
+                head = f.read(len(MAGIC))
+                if head != MAGIC[: len(head)]:
+                    msg = f"{self.path}: not an MCAP file (starts with {head!r})"
+                    raise BagError(msg)
+                if len(head) < len(MAGIC):
+                    self.error = f"file ends inside the magic ({self.file_size} bytes)"
+                    return
+                f.seek(0)
+                yield from self._walk(f)
+        except OSError as exc:
+            msg = f"{self.path}: cannot read: {exc.strerror or exc}"
+            raise BagError(msg) from None
+
+    def _walk(self, f: BinaryIO) -> Iterator[Schema | Channel | Message | Metadata]:
+        reader = StreamReader(f, emit_chunks=True, record_size_limit=max(self.file_size, 1))
+        records = reader.records
+        in_summary = False
+        while True:
+            try:
+                record = next(records)
+                inner = (
+                    breakup_chunk(record, validate_crc=True)
+                    if isinstance(record, Chunk)
+                    else [record]
+                )
+            except StopIteration:
+                return
+            except Exception as exc:  # EndOfFile, struct.error, CRC and codec errors alike
+                self.error = f"{type(exc).__name__}: {exc}".rstrip(": ")
+                return
+            self.valid_bytes = f.tell()
+            if isinstance(record, DataEnd):
+                in_summary = True  # schemas/channels after this point are repeats
+            elif isinstance(record, Footer):
+                self.complete = True
+            for item in inner:
+                if isinstance(item, Message | Metadata) or (
+                    not in_summary and isinstance(item, Schema | Channel)
+                ):
+                    yield item
+
+
+def scan_messages(
+    path: Path, topics: Collection[str] | None = None
+) -> tuple[McapScan, dict[int, McapChannel], dict[int, ChannelMessages], dict[str, dict[str, str]]]:
+    """Everything intact in a (possibly truncated) file, grouped by channel.
+
+    Returns:
+        The finished scan, channels, messages of the wanted topics, metadata records.
+    """
+    scan = McapScan(path)
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    times: dict[int, list[int]] = defaultdict(list)
+    payloads: dict[int, list[bytes]] = defaultdict(list)
+    metadata: dict[str, dict[str, str]] = {}
+    keep: dict[int, bool] = {}
+    for record in scan:
+        if isinstance(record, Message):
+            cid = record.channel_id
+            if keep.get(cid, False):
+                times[cid].append(record.log_time)
+                payloads[cid].append(record.data)
+        elif isinstance(record, Schema):
+            schemas[record.id] = record
+        elif isinstance(record, Channel):
+            channels[record.id] = record
+            keep[record.id] = topics is None or record.topic in topics
+        elif isinstance(record, Metadata):
+            metadata[record.name] = dict(record.metadata)
+    messages = {
+        cid: _ordered(np.array(times[cid], dtype=np.int64), payloads[cid])
+        for cid, wanted in keep.items()
+        if wanted
+    }
+    return scan, _channels_from(schemas, channels), messages, metadata
