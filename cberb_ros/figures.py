@@ -221,6 +221,11 @@ def reproduction_table(device: DeviceParameters | None = None) -> list[dict[str,
     slope_m = float(split_slope_hz_per_rad_s(matched, 1.0))
     slope_6 = float(split_slope_hz_per_rad_s(op, 1000.0))
     slope_7 = float(split_slope_hz_per_rad_s(op45, 1000.0))
+    op4 = OperatingPoint(device, n_modes=N_MODES_FIG3)
+    vpi4 = op4.sense.pull_in_v
+    f2_rest = op4.uncoupled_frequencies_hz("sense")[1]
+    f2_near = op4.with_bias(vdc_sense=0.999 * vpi4).uncoupled_frequencies_hz("sense")[1]
+    f2_drop_pct = (1 - f2_near / f2_rest) * 100
     dev169_pct = (op169.sense.pull_in_v / PAPER_PULL_IN_V - 1) * 100
     rows = [
         (
@@ -256,8 +261,8 @@ def reproduction_table(device: DeviceParameters | None = None) -> list[dict[str,
         (
             "Fig. 3: second frequency barely changes to pull-in",
             "insignificant reduction",
-            "see fig3 CSV",
-            "cberb modes --modes 4 --vdc-sense 34",
+            f"sense {f2_drop_pct:.3f} % lower at 0.999 V_PI ({N_MODES_FIG3} modes)",
+            f"cberb modes --modes {N_MODES_FIG3} --vdc-sense {0.999 * vpi4:.4f}",
         ),
         (
             "Fig. 4: branches diverge from unequal values at 0 V",

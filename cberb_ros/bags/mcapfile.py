@@ -610,7 +610,7 @@ def read_indexed(
                 times[cid].append(t)
                 payloads[cid].extend(chunk_payloads)
     return {
-        cid: _ordered(
+        cid: order_by_time(
             np.concatenate(times[cid]) if times[cid] else np.zeros(0, np.int64), payloads[cid]
         )
         for cid in wanted
@@ -658,7 +658,7 @@ def _slice_messages(
     return log, [data[s:e] for s, e in zip(starts, ends.tolist(), strict=True)]
 
 
-def _ordered(log: npt.NDArray[np.int64], payloads: list[bytes]) -> ChannelMessages:
+def order_by_time(log: npt.NDArray[np.int64], payloads: list[bytes]) -> ChannelMessages:
     """Stable sort by log time, skipped when already ordered (the usual case)."""
     if log.size > 1 and np.any(np.diff(log) < 0):
         order = np.argsort(log, kind="stable")
@@ -759,7 +759,7 @@ def scan_messages(
         elif isinstance(record, Metadata):
             metadata[record.name] = dict(record.metadata)
     messages = {
-        cid: _ordered(np.array(times[cid], dtype=np.int64), payloads[cid])
+        cid: order_by_time(np.array(times[cid], dtype=np.int64), payloads[cid])
         for cid, wanted in keep.items()
         if wanted
     }

@@ -99,7 +99,9 @@ class BagWriter:
         if msgdef is None or type_hash is None:
             store = typestore()
             if msgtype not in store.types:
-                msg = f"message type {msgtype!r} unknown to the typestore; pass msgdef and type_hash"
+                msg = (
+                    f"message type {msgtype!r} unknown to the typestore; pass msgdef and type_hash"
+                )
                 raise BagError(msg)
             msgdef = store.generate_msgdef(msgtype, ros_version=2)[0] if msgdef is None else msgdef
             type_hash = store.hash_rihs01(msgtype) if type_hash is None else type_hash
