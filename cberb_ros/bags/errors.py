@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
+from cberb_ros.model.errors import CberbError
 
-# To be rebased on cberb_ros.model.errors.CberbError (as `BagError(CberbError, ValueError)`)
-# by the lead; ValueError keeps `except ValueError` callers and the CLI's exit-2 path working.
-class BagError(ValueError):
+
+class BagError(CberbError, ValueError):
     """A bag, MCAP file or CDR payload that cannot be read, written or encoded.
 
     Messages name the path (or the value) and say what is wrong with it.

@@ -249,7 +249,7 @@ class McapStreamWriter:
             rec["publish_time"] = times
             flat = rec.view(np.uint8).reshape(n, _MESSAGE_HEAD + size)
             flat[:, _MESSAGE_HEAD:] = matrix
-            blob = memoryview(flat.reshape(-1))
+            blob = flat.reshape(-1).data
             offsets = np.arange(n + 1, dtype=np.uint64) * np.uint64(_MESSAGE_HEAD + size)
         else:
             parts: list[BytesLike] = []
@@ -561,7 +561,7 @@ def _decompress(path: Path, compression: str, data: bytes, size: int) -> bytes:
 
             return bytes(zstandard.decompress(data, max_output_size=size))
         if compression == "lz4":
-            import lz4.frame
+            import lz4.frame  # type: ignore[import-untyped]
 
             return bytes(lz4.frame.decompress(data))
     except ImportError:
@@ -716,7 +716,8 @@ class McapScan:
             except StopIteration:
                 return
             except Exception as exc:  # EndOfFile, struct.error, CRC and codec errors alike
-                self.error = f"{type(exc).__name__}: {exc}".rstrip(": ")
+                detail = f"{type(exc).__name__}: {exc}".rstrip(": ")
+                self.error = f"incomplete or broken record at byte {self.valid_bytes} ({detail})"
                 return
             self.valid_bytes = f.tell()
             if isinstance(record, DataEnd):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Collection, Mapping
 from dataclasses import dataclass
 from pathlib import Path, PurePath
@@ -252,28 +253,24 @@ class BagReader:
 
         try:
             with Reader(self.path) as reader:
-                topics = {
-                    name: TopicInfo(
-                        name=name,
-                        msgtype=info.msgtype or "",
-                        message_count=info.msgcount,
-                        offered_qos_profiles=tuple(
-                            _qos_from_rosbags(q)
-                            for q in getattr(info.connections[0].ext, "offered_qos_profiles", [])
-                        )
-                        if info.connections
-                        else (),
-                        type_description_hash=info.connections[0].digest
-                        if info.connections
-                        else "",
-                    )
-                    for name, info in reader.topics.items()
-                }
+                topics = {n: _topic_from_rosbags(n, i) for n, i in reader.topics.items()}
         except BagError:
             raise
         except Exception as exc:  # rosbags: ReaderError, FileNotFoundError, KeyError...
             msg = f"{self.path}: not a readable rosbag2 bag: {exc}"
             raise BagError(msg) from None
+        # Counts from the files' own statistics: metadata.yaml can be stale after a crash.
+        if all(e.summary is not None for e in self._files):
+            counts: dict[str, int] = dict.fromkeys(topics, 0)
+            for entry in self._files:
+                assert entry.summary is not None
+                for cid, ch in entry.summary.channels.items():
+                    n = entry.summary.channel_message_counts.get(cid, 0)
+                    counts[ch.topic] = counts.get(ch.topic, 0) + n
+            topics = {
+                name: dataclasses.replace(info, message_count=counts.get(name, 0))
+                for name, info in topics.items()
+            }
         return topics
 
     def _topics_from_files(self) -> dict[str, TopicInfo]:
@@ -334,6 +331,18 @@ def _str_dict(value: Any) -> dict[str, str]:
     if not isinstance(value, Mapping):
         return {}
     return {str(k): str(v) for k, v in value.items()}
+
+
+def _topic_from_rosbags(name: str, info: Any) -> TopicInfo:
+    first = info.connections[0] if info.connections else None
+    qos = getattr(first.ext, "offered_qos_profiles", []) if first else []
+    return TopicInfo(
+        name=name,
+        msgtype=info.msgtype or "",
+        message_count=info.msgcount,
+        offered_qos_profiles=tuple(_qos_from_rosbags(q) for q in qos),
+        type_description_hash=first.digest if first else "",
+    )
 
 
 def _qos_from_rosbags(q: Any) -> QosProfile:

@@ -17,7 +17,7 @@ from scipy.optimize import brentq
 from .errors import InversionError, ParameterError, PullInError
 from .gyroscopic import coupled_frequencies, instability_region
 from .modes import Direction
-from .parameters import DeviceParameters
+from .parameters import DeviceParameters, check_finite
 from .reduced import OperatingPoint
 
 __all__ = [
@@ -59,11 +59,14 @@ def invert_rate_unchecked(
     lower_hz: ArrayLike,
     upper_hz: ArrayLike,
     whirl: ArrayLike = 1,
+    *,
+    sum_tolerance: float = DEFAULT_SUM_TOLERANCE,
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Vectorised inversion without raising: (rate_rad_s, valid).
 
-    ``valid`` is False where no rate produces the pair (split below the zero-rate split,
-    a sum that disagrees with the sum relation, non-finite input); the rate there is 0.
+    ``valid`` is False where no rate produces the pair (split below the zero-rate split by
+    more than the round-off of the pair itself, a sum that disagrees with the sum relation
+    by more than ``sum_tolerance``, non-finite input); the rate there is 0.
     """
     c = op.coefficients
     t = op.time_ref_s
@@ -83,14 +86,18 @@ def invert_rate_unchecked(
         # Consistency with the sum relation x1 + x2 = C2(u) / C4.
         sum_model = (c.c20 + c.c21 * u) / c.c4
         rel = np.abs(sum_meas - sum_model) / sum_model
+        # A pair rounded to float64 Hz may sit a few ulp below the zero-rate split (the
+        # model's own pair at rest does, half the time): accept 4 ulp of upper_hz, u -> 0.
+        ddx = (4 * k * np.spacing(np.abs(hi))) * (k * (hi + lo))
+        within_round_off = (a0 - c4dx) <= c.c4 * ddx
     valid = (
         np.isfinite(lo)
         & np.isfinite(hi)
         & (lo > 0)
         & (hi >= lo)
         & (disc >= 0)
-        & (u >= -1e-30)
-        & (rel <= DEFAULT_SUM_TOLERANCE)
+        & ((u >= -1e-30) | within_round_off)
+        & (rel <= sum_tolerance)
     )
     rate = np.sqrt(np.where(valid, np.maximum(u, 0.0), 0.0)) / t
     sign = np.sign(np.asarray(whirl, dtype=float)) * math.copysign(1.0, c.g)
@@ -123,7 +130,8 @@ def invert_rate(
     w = np.asarray(whirl, dtype=float)
     if not np.all(np.isin(w, (-1.0, 0.0, 1.0))):
         raise InversionError(f"whirl={w.flat[0]!r}; allowed: 1 or -1")
-    rate, valid = invert_rate_unchecked(op, lo, hi, w)
+    check_finite("sum_tolerance", sum_tolerance, positive=True)
+    rate, valid = invert_rate_unchecked(op, lo, hi, w, sum_tolerance=sum_tolerance)
     if not np.all(valid):
         shape = np.broadcast(lo, hi).shape
         i = int(np.flatnonzero(~np.broadcast_to(valid, shape).ravel())[0])
@@ -136,7 +144,6 @@ def invert_rate(
             f"least {float(zero.split_hz):.6g} Hz around {float(zero.lower_hz):.6g} and "
             f"{float(zero.upper_hz):.6g} Hz that satisfies the sum relation"
         )
-    del sum_tolerance
     return rate
 
 

@@ -68,14 +68,17 @@ def static_deflection(
         )
     g = device.gap
     r = compliance_m_per_n * device.permittivity * device.electrode_area * v**2 / (2 * g**3)
-    if np.any(r >= _R_PULL_IN):
-        limit = pull_in_voltage(device, compliance_m_per_n)
-        bad = float(v[r >= _R_PULL_IN].flat[0])
+    # Decide against the reported limit itself, not r >= 4/27: the two disagree in the last
+    # bit, which let V = V_pi through (and refused the voltage one ulp below it).
+    limit = pull_in_voltage(device, compliance_m_per_n)
+    if np.any(v >= limit):
+        bad = float(v[v >= limit].flat[0])
         raise PullInError(
             f"{name}={bad:.6g} V is at or beyond pull-in at {limit:.6g} V; "
             f"allowed: 0 <= {name} < {limit:.6g} V"
         )
     # Smallest root of u^3 - 2u^2 + u - r = 0 in closed (trigonometric) form.
+    # r may round to just above 4/27 for V a few ulp below V_pi: the clip gives u = 1/3 there.
     theta = np.arccos(np.clip(13.5 * r - 1.0, -1.0, 1.0))
     u = (4.0 / 3.0) * np.cos(theta / 6.0 - 2.0 * np.pi / 3.0) ** 2
     # Newton polish for full relative accuracy at small r (where arccos loses digits).

@@ -1,0 +1,1 @@
+"""rclpy nodes of cberb_ros (the only place that imports rclpy): gyro_sim, rate_estimator."""

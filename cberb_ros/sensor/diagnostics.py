@@ -1,0 +1,204 @@
+"""Diagnostics content of the sensor, free of ROS: a level, a message and key/value pairs.
+
+The node only converts a ``Diagnosis`` into ``diagnostic_msgs/DiagnosticStatus``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+from enum import IntEnum
+from functools import lru_cache
+
+import numpy as np
+
+from ..model.gyroscopic import coupled_frequencies, split_slope_hz_per_rad_s
+from ..model.reduced import OperatingPoint
+from .estimation import RateEstimator
+from .noise import NoiseSettings
+from .operating import NEAR_INSTABILITY_FRACTION, instability_onset_rad_s, max_rate_rad_s
+
+__all__ = [
+    "MATCHED_RATE_RAD_S",
+    "PULL_IN_WARN_MARGIN",
+    "QUADRATIC_RATIO",
+    "REGIMES",
+    "DiagnosticLevel",
+    "Diagnosis",
+    "OperatingPointSummary",
+    "diagnose",
+    "summarize",
+]
+
+REGIMES = ("matched", "mismatched-linear", "mismatched-quadratic", "near instability")
+# Matched: the zero-rate split is below the Coriolis split of this rate.
+MATCHED_RATE_RAD_S = 0.01
+# Below this fraction of the matched (Coriolis) sensitivity the split is quadratic.
+QUADRATIC_RATIO = 0.5
+# A bias this close to pull-in (1 - V / V_pull-in) is a warning.
+PULL_IN_WARN_MARGIN = 0.05
+
+
+class DiagnosticLevel(IntEnum):
+    """Same numbers as diagnostic_msgs/DiagnosticStatus."""
+
+    OK = 0
+    WARN = 1
+    ERROR = 2
+
+
+@dataclass(frozen=True)
+class OperatingPointSummary:
+    """What diagnostics need of one operating point, computed once."""
+
+    vdc_drive: float
+    vdc_sense: float
+    zero_rate_lower_hz: float
+    zero_rate_upper_hz: float
+    zero_rate_split_hz: float
+    matched_sensitivity_hz_per_rad_s: float  # G / (2 pi sqrt(m_p m_q)): the Coriolis slope
+    instability_onset_rad_s: float
+    max_rate_rad_s: float
+    pull_in_drive_v: float
+    pull_in_sense_v: float
+    pull_in_margin_drive: float
+    pull_in_margin_sense: float
+    quality_factor: float
+
+    @property
+    def is_matched(self) -> bool:
+        return self.zero_rate_split_hz <= self.matched_sensitivity_hz_per_rad_s * MATCHED_RATE_RAD_S
+
+
+@lru_cache(maxsize=32)
+def summarize(op: OperatingPoint) -> OperatingPointSummary:
+    """Rest frequencies, slopes and limits of an operating point."""
+    c = op.coefficients
+    zero = coupled_frequencies(op, 0.0)
+    return OperatingPointSummary(
+        vdc_drive=op.vdc_drive,
+        vdc_sense=op.vdc_sense,
+        zero_rate_lower_hz=float(zero.lower_hz),
+        zero_rate_upper_hz=float(zero.upper_hz),
+        zero_rate_split_hz=float(zero.split_hz),
+        matched_sensitivity_hz_per_rad_s=abs(c.g) / (2.0 * math.pi * math.sqrt(c.m_p * c.m_q)),
+        instability_onset_rad_s=instability_onset_rad_s(op),
+        max_rate_rad_s=max_rate_rad_s(op),
+        pull_in_drive_v=op.drive.pull_in_v,
+        pull_in_sense_v=op.sense.pull_in_v,
+        pull_in_margin_drive=op.drive.pull_in_margin,
+        pull_in_margin_sense=op.sense.pull_in_margin,
+        quality_factor=op.quality_factor,
+    )
+
+
+@dataclass(frozen=True)
+class Diagnosis:
+    """Level, one-line message and ordered key/value pairs (values already strings)."""
+
+    level: DiagnosticLevel
+    message: str
+    regime: str
+    values: tuple[tuple[str, str], ...]
+
+    def as_dict(self) -> dict[str, str]:
+        return dict(self.values)
+
+
+def _fmt(value: float) -> str:
+    return f"{value:.9g}"
+
+
+def diagnose(
+    op: OperatingPoint,
+    rate_rad_s: float,
+    *,
+    noise: NoiseSettings,
+    mode_match: bool = False,
+    clamped: bool = False,
+    dropped_commands: int = 0,
+    invalid_estimates: int = 0,
+    extra: Iterable[tuple[str, str]] = (),
+) -> Diagnosis:
+    """Diagnose the sensor at this operating point and (applied) rate.
+
+    Regimes: ``matched`` (the zero-rate split is below the Coriolis split of 0.01 rad/s: the
+    split is linear in |rate|); ``mismatched-linear`` (mismatched, but at this rate the
+    Coriolis split dominates: sensitivity at least half the matched one); ``mismatched-
+    quadratic`` (sensitivity below half the matched one: the split grows with rate^2, WARN);
+    ``near instability`` (|rate| at least 80 % of the instability onset, WARN). A clamped
+    command is an ERROR; dropped commands, invalid estimates and a pull-in margin below 5 %
+    are warnings.
+    """
+    s = summarize(op)
+    rate = float(rate_rad_s)
+    sweep = coupled_frequencies(op, rate)
+    sens = float(np.abs(split_slope_hz_per_rad_s(op, rate)))
+    ratio = sens / s.matched_sensitivity_hz_per_rad_s
+    var = float(RateEstimator(op, noise).rate_variance(rate)) if noise.enabled else 0.0
+    level = DiagnosticLevel.OK
+    notes: list[str] = []
+
+    if abs(rate) >= NEAR_INSTABILITY_FRACTION * s.instability_onset_rad_s:
+        regime = "near instability"
+        level = DiagnosticLevel.WARN
+        notes.append(
+            f"|rate| {abs(rate):.6g} rad/s is {abs(rate) / s.instability_onset_rad_s:.1%} of the "
+            f"instability onset {s.instability_onset_rad_s:.6g} rad/s"
+        )
+    elif s.is_matched:
+        regime = "matched"
+    elif ratio < QUADRATIC_RATIO:
+        regime = "mismatched-quadratic"
+        level = DiagnosticLevel.WARN
+        notes.append(
+            f"sensitivity {sens:.3g} Hz per rad/s is {ratio:.2%} of the matched "
+            f"{s.matched_sensitivity_hz_per_rad_s:.4g}; zero-rate split {s.zero_rate_split_hz:.4g} Hz"
+        )
+    else:
+        regime = "mismatched-linear"
+    if clamped:
+        level = DiagnosticLevel.ERROR
+        notes.insert(0, f"command clamped to +/-{s.max_rate_rad_s:.6g} rad/s (stable range)")
+    margin = min(s.pull_in_margin_drive, s.pull_in_margin_sense)
+    if margin < PULL_IN_WARN_MARGIN:
+        level = max(level, DiagnosticLevel.WARN)
+        notes.append(f"bias within {margin:.2%} of pull-in")
+    if dropped_commands:
+        level = max(level, DiagnosticLevel.WARN)
+        notes.append(f"{dropped_commands} non-finite command(s) dropped")
+    if invalid_estimates:
+        level = max(level, DiagnosticLevel.WARN)
+        notes.append(f"{invalid_estimates} frequency pair(s) no rate produces")
+    message = regime if not notes else f"{regime}: " + "; ".join(notes)
+
+    values: list[tuple[str, str]] = [
+        ("regime", regime),
+        ("rate_rad_s", _fmt(rate)),
+        ("vdc_drive_v", _fmt(op.vdc_drive)),
+        ("vdc_sense_v", _fmt(op.vdc_sense)),
+        ("mode_match", str(bool(mode_match)).lower()),
+        ("lower_hz", _fmt(float(sweep.lower_hz))),
+        ("upper_hz", _fmt(float(sweep.upper_hz))),
+        ("split_hz", _fmt(float(sweep.split_hz))),
+        ("zero_rate_split_hz", _fmt(s.zero_rate_split_hz)),
+        ("sensitivity_hz_per_rad_s", _fmt(sens)),
+        ("matched_sensitivity_hz_per_rad_s", _fmt(s.matched_sensitivity_hz_per_rad_s)),
+        ("sensitivity_ratio", _fmt(ratio)),
+        ("rate_stddev_rad_s", _fmt(math.sqrt(var))),
+        ("pull_in_drive_v", _fmt(s.pull_in_drive_v)),
+        ("pull_in_sense_v", _fmt(s.pull_in_sense_v)),
+        ("pull_in_margin_drive", _fmt(s.pull_in_margin_drive)),
+        ("pull_in_margin_sense", _fmt(s.pull_in_margin_sense)),
+        ("instability_onset_rad_s", _fmt(s.instability_onset_rad_s)),
+        ("max_rate_rad_s", _fmt(s.max_rate_rad_s)),
+        ("quality_factor", _fmt(s.quality_factor)),
+        ("noise", str(noise.enabled).lower()),
+        ("frequency_stddev_hz", _fmt(noise.frequency_std_hz)),
+        ("clamped", str(bool(clamped)).lower()),
+        ("dropped_commands", str(int(dropped_commands))),
+        ("invalid_estimates", str(int(invalid_estimates))),
+    ]
+    values.extend((str(k), str(v)) for k, v in extra)
+    return Diagnosis(DiagnosticLevel(level), message, regime, tuple(values))

@@ -1,0 +1,103 @@
+"""Rate from the two measured modal frequencies: the one inversion both nodes use.
+
+A thin layer over ``invert_rate_unchecked`` that adds what a measurement needs: pairs whose
+split lies below the zero-rate split by no more than the split noise are read as rate 0
+(the core refuses them: no rate produces them, but noise does), and the variance of the
+estimate at a rate, propagated from the split noise through the inversion itself.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..model.gyroscopic import coupled_frequencies
+from ..model.inversion import invert_rate_unchecked
+from ..model.reduced import OperatingPoint
+from .noise import NoiseSettings
+
+__all__ = ["FLOOR_SIGMAS", "RateEstimator", "VARIANCE_FLOOR_RAD2_S2"]
+
+# A split this many standard deviations below the zero-rate split still reads as rate 0.
+FLOOR_SIGMAS = 6.0
+# Relative round-off allowance on the zero-rate split (the ideal sensor at a mismatched
+# point lands a few ulps below it).
+_FLOOR_REL = 1e-9
+# Mean frequency must agree with the rest mean as closely as the core's sum relation demands
+# (1e-3 on the sum of squares is 5e-4 on the mean frequency).
+_MEAN_REL = 5e-4
+# Smallest variance published: REP 145 reads a zero covariance as "unknown", and a filter
+# must never be handed an infinitely certain measurement.
+VARIANCE_FLOOR_RAD2_S2 = 1e-12
+
+
+class RateEstimator:
+    """Inverts measured frequency pairs at one operating point; precomputes the rest split.
+
+    Args:
+        op: the operating point the frequencies were measured at.
+        noise: the trackers' noise, for the zero-rate floor and the variance.
+    """
+
+    def __init__(self, op: OperatingPoint, noise: NoiseSettings) -> None:
+        self.op = op
+        self.noise = noise
+        zero = coupled_frequencies(op, 0.0)
+        self.zero_rate_split_hz = float(zero.split_hz)
+        self.zero_rate_mean_hz = float(0.5 * (zero.lower_hz + zero.upper_hz))
+        self.split_std_hz = noise.split_std_hz
+        self._floor_tol_hz = FLOOR_SIGMAS * self.split_std_hz + _FLOOR_REL * self.zero_rate_mean_hz
+
+    def estimate(
+        self, lower_hz: ArrayLike, upper_hz: ArrayLike, whirl: ArrayLike
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Signed rate (rad/s) and validity of each pair; invalid pairs carry rate 0."""
+        lo = np.asarray(lower_hz, dtype=float)
+        hi = np.asarray(upper_hz, dtype=float)
+        rate, valid = invert_rate_unchecked(self.op, lo, hi, whirl)
+        if np.all(valid):
+            return rate, valid
+        with np.errstate(invalid="ignore"):
+            split = hi - lo
+            mean = 0.5 * (lo + hi)
+            floor = (
+                ~valid
+                & (lo > 0)
+                & (split <= self.zero_rate_split_hz)
+                & (split >= self.zero_rate_split_hz - self._floor_tol_hz)
+                & (np.abs(mean - self.zero_rate_mean_hz) <= _MEAN_REL * self.zero_rate_mean_hz)
+            )
+        return np.asarray(np.where(floor, 0.0, rate)), np.asarray(valid | floor)
+
+    def _magnitude(self, mean_hz: NDArray[np.float64], split_hz: NDArray[np.float64]) -> NDArray[np.float64]:
+        """|rate| of a pair with this mean and a split of this (signed) size, sign of the split."""
+        s = np.abs(split_hz)
+        rate, _ = self.estimate(mean_hz - 0.5 * s, mean_hz + 0.5 * s, 1)
+        return np.asarray(np.sign(split_hz) * np.abs(rate))
+
+    def rate_variance(self, rate_rad_s: ArrayLike) -> NDArray[np.float64]:
+        """Variance (rad^2/s^2) of the estimate at this true rate, from the split noise.
+
+        Sigma-point propagation: the split at the rate, moved by one standard deviation each
+        way, through the inversion. In the linear regime this is noise gain^2 x split variance;
+        where the split is quadratic in the rate (mismatched modes) it stays finite and honest.
+        """
+        r = np.atleast_1d(np.abs(np.asarray(rate_rad_s, dtype=float)))
+        if self.split_std_hz == 0.0:
+            return np.asarray(np.full(r.shape, VARIANCE_FLOOR_RAD2_S2))
+        sweep = coupled_frequencies(self.op, r)
+        return self.variance_from_pair(sweep.lower_hz, sweep.upper_hz)
+
+    def variance_from_pair(self, lower_hz: ArrayLike, upper_hz: ArrayLike) -> NDArray[np.float64]:
+        """``rate_variance`` at the rate that produces this (true or estimated) pair."""
+        lo = np.atleast_1d(np.asarray(lower_hz, dtype=float))
+        hi = np.atleast_1d(np.asarray(upper_hz, dtype=float))
+        if self.split_std_hz == 0.0:
+            return np.asarray(np.full(np.broadcast(lo, hi).shape, VARIANCE_FLOOR_RAD2_S2))
+        mean = 0.5 * (lo + hi)
+        split = hi - lo
+        up = self._magnitude(mean, split + self.split_std_hz)
+        down = self._magnitude(mean, split - self.split_std_hz)
+        var = (0.5 * (up - down)) ** 2
+        return np.asarray(np.maximum(np.where(np.isfinite(var), var, VARIANCE_FLOOR_RAD2_S2),
+                                     VARIANCE_FLOOR_RAD2_S2))

@@ -1,0 +1,69 @@
+"""Noise settings of the frequency trackers that read the two modal frequencies."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ..model.errors import ParameterError
+from ..model.parameters import check_finite
+
+__all__ = ["NoiseSettings", "IDEAL"]
+
+
+@dataclass(frozen=True)
+class NoiseSettings:
+    """Two frequency trackers (one per mode) with white noise, a common drift and a bandwidth.
+
+    Each tracker (for example a PLL locked to one mode) reports its mode's frequency through a
+    first-order low-pass of bandwidth ``tracker_bandwidth_hz``: the reported frequency follows
+    the true one with time constant 1 / (2 pi B), and the tracker's white frequency noise of
+    one-sided density ``white_noise_hz_per_sqrt_hz`` leaves a per-sample standard deviation
+    n sqrt(pi B / 2) (the equivalent noise bandwidth of a first-order low-pass), whatever the
+    sample rate. The two trackers' white noise is independent. The drift is a random walk of
+    density ``drift_hz_per_sqrt_s`` common to both modes (temperature moves both frequencies
+    together), so it moves the frequencies but cancels in the split and hence in the rate.
+
+    Args:
+        enabled: False gives the ideal sensor: exact frequencies, no lag, no noise, no drift.
+        white_noise_hz_per_sqrt_hz: white frequency noise density of each tracker, Hz/sqrt(Hz).
+        drift_hz_per_sqrt_s: common-mode frequency random-walk density, Hz/sqrt(s).
+        tracker_bandwidth_hz: -3 dB bandwidth of each tracker, Hz.
+    """
+
+    enabled: bool = True
+    white_noise_hz_per_sqrt_hz: float = 1e-4
+    drift_hz_per_sqrt_s: float = 1e-4
+    tracker_bandwidth_hz: float = 50.0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.enabled, bool):
+            raise ParameterError(f"enabled={self.enabled!r} is not a bool; allowed: True or False")
+        for name, unit in (
+            ("white_noise_hz_per_sqrt_hz", "Hz/sqrt(Hz)"),
+            ("drift_hz_per_sqrt_s", "Hz/sqrt(s)"),
+        ):
+            value = check_finite(name, getattr(self, name), unit=unit, non_negative=True)
+            object.__setattr__(self, name, value)
+        bw = check_finite("tracker_bandwidth_hz", self.tracker_bandwidth_hz, unit="Hz", positive=True)
+        object.__setattr__(self, "tracker_bandwidth_hz", bw)
+
+    @property
+    def frequency_std_hz(self) -> float:
+        """Stationary standard deviation of one tracker's white noise, Hz (0 if disabled)."""
+        if not self.enabled:
+            return 0.0
+        return self.white_noise_hz_per_sqrt_hz * math.sqrt(0.5 * math.pi * self.tracker_bandwidth_hz)
+
+    @property
+    def split_std_hz(self) -> float:
+        """Standard deviation of the measured split (two independent trackers), Hz."""
+        return math.sqrt(2.0) * self.frequency_std_hz
+
+    def pole(self, sample_rate_hz: float) -> float:
+        """Discrete pole exp(-2 pi B / fs) of the tracker sampled at ``sample_rate_hz``."""
+        fs = check_finite("sample_rate_hz", sample_rate_hz, unit="Hz", positive=True)
+        return math.exp(-2.0 * math.pi * self.tracker_bandwidth_hz / fs)
+
+
+IDEAL = NoiseSettings(enabled=False)

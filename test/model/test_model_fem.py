@@ -1,0 +1,259 @@
+"""Independent finite-element cross-check of the exact modes, statics and bias softening.
+
+Nothing here calls the core's mode code: the beam is meshed with Euler-Bernoulli
+Hermite-cubic elements (consistent mass and stiffness, clamped at x = 0) and the end
+body is attached through the tip DOFs (w_L, theta_L). Its centre of mass sits a distance
+e beyond the tip, so its mass matrix in (w_L, theta_L) is
+
+    M [[1, e], [e, e^2]] + J [[0, 0], [0, 1]],
+
+with J = J33 for sense (bending in v, E I = E b a^3 / 12) and J = J22 for drive
+(bending in w, E I = E a b^3 / 12).
+
+The FE works nondimensionally (x in units of L, mass in rho a b L, stiffness in E I / L^3):
+in SI units the stiffness matrix has a condition number near 1e16 and eigh loses the
+lowest eigenvalue to round-off. The eigenproblem is solved in its inverse form
+M u = mu K u (mu = 1 / omega^2), whose largest eigenvalues are well conditioned.
+Measured agreement at 40 elements: first modes ~1e-10, second modes ~1e-8 relative.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from scipy.linalg import eigh
+from scipy.optimize import brentq, minimize_scalar
+
+from cberb_ros.model import (
+    DeviceParameters,
+    Direction,
+    OperatingPoint,
+    exact_compliance,
+    exact_pull_in_voltage,
+    natural_frequencies_hz,
+)
+
+N_ELEMENTS = 40
+# The brief's bound, and the bound this FE actually meets (both are asserted).
+BRIEF_RTOL = 1e-3
+FE_RTOL = 1e-7
+
+GEOMETRIES = {
+    "table1": {},
+    # DeviceParameters refuses e = 0 (every field must be positive); 1 nm is e -> 0.
+    "e_to_zero": {"eccentricity": 1e-9},
+    "e_is_body_length": {"eccentricity": 100e-6},
+    "narrow_body": {"body_width": 100e-6},
+    "wide_body": {"body_width": 300e-6, "body_thickness": 20e-6},
+    # a != b makes the sense and drive section stiffnesses differ.
+    "rect_section": {"beam_width": 8e-6, "beam_thickness": 12e-6},
+}
+
+
+class FEModel:
+    """Nondimensional FE model of one bending direction."""
+
+    def __init__(
+        self,
+        device: DeviceParameters,
+        direction: str,
+        n_el: int = N_ELEMENTS,
+        rotary_inertia: bool = False,
+    ) -> None:
+        a, b, length = device.beam_width, device.beam_thickness, device.beam_length
+        self.area_moment = b * a**3 / 12 if direction == "sense" else a * b**3 / 12
+        self.ei = device.youngs_modulus * self.area_moment
+        m_line = device.density * a * b
+        self.length = length
+        self.freq_scale_hz = math.sqrt(self.ei / (m_line * length**4)) / (2 * math.pi)
+        mass = device.density * device.body_length * device.body_width * device.body_thickness
+        lm, am, bm = device.body_length, device.body_width, device.body_thickness
+        j22 = mass * (lm**2 + bm**2) / 12
+        j33 = mass * (lm**2 + am**2) / 12
+        jbody = j33 if direction == "sense" else j22
+        mh = mass / (m_line * length)
+        self.eh = device.eccentricity / length
+        jh = jbody / (m_line * length**3)
+        rot = device.density * self.area_moment / (m_line * length**2) if rotary_inertia else 0.0
+
+        h = 1.0 / n_el
+        ke = (
+            np.array(
+                [
+                    [12, 6 * h, -12, 6 * h],
+                    [6 * h, 4 * h * h, -6 * h, 2 * h * h],
+                    [-12, -6 * h, 12, -6 * h],
+                    [6 * h, 2 * h * h, -6 * h, 4 * h * h],
+                ]
+            )
+            / h**3
+        )
+        me = (
+            h
+            / 420
+            * np.array(
+                [
+                    [156, 22 * h, 54, -13 * h],
+                    [22 * h, 4 * h * h, 13 * h, -3 * h * h],
+                    [54, 13 * h, 156, -22 * h],
+                    [-13 * h, -3 * h * h, -22 * h, 4 * h * h],
+                ]
+            )
+        )
+        me = me + rot / (30 * h) * np.array(
+            [
+                [36, 3 * h, -36, 3 * h],
+                [3 * h, 4 * h * h, -3 * h, -h * h],
+                [-36, -3 * h, 36, -3 * h],
+                [3 * h, -h * h, -3 * h, 4 * h * h],
+            ]
+        )
+        nd = 2 * (n_el + 1)
+        k = np.zeros((nd, nd))
+        m = np.zeros((nd, nd))
+        for i in range(n_el):
+            s = slice(2 * i, 2 * i + 4)
+            k[s, s] += ke
+            m[s, s] += me
+        m[-2:, -2:] += mh * np.array([[1.0, self.eh], [self.eh, self.eh**2]])
+        m[-1, -1] += jh
+        self.k = k[2:, 2:]  # clamp w(0) = theta(0) = 0
+        self.m = m[2:, 2:]
+        # Centre-of-mass displacement (in units of L) per DOF: w_L + e theta_L.
+        self.com = np.zeros(nd - 2)
+        self.com[-2:] = [1.0, self.eh]
+
+    def compliance_m_per_n(self) -> float:
+        """COM displacement per unit COM force, m/N."""
+        return float(self.com @ np.linalg.solve(self.k, self.com)) * self.length**3 / self.ei
+
+    def frequencies_hz(self, n: int = 2, com_spring_n_per_m: float = 0.0) -> np.ndarray:
+        """Lowest n frequencies, Hz, with an optional (negative) spring at the COM."""
+        k = self.k - com_spring_n_per_m * self.length**3 / self.ei * np.outer(self.com, self.com)
+        mu = eigh(self.m, k, eigvals_only=True)[::-1][:n]
+        return self.freq_scale_hz / np.sqrt(mu)
+
+
+def _device(name: str) -> DeviceParameters:
+    return DeviceParameters().with_overrides(GEOMETRIES[name])
+
+
+@pytest.mark.parametrize("direction", ["sense", "drive"])
+@pytest.mark.parametrize("geometry", list(GEOMETRIES))
+def test_exact_frequencies_match_fe(geometry: str, direction: str) -> None:
+    """First two exact modes vs FE: within 0.1% (brief) and 1e-7 (measured ~1e-10 / 1e-8)."""
+    device = _device(geometry)
+    fe = FEModel(device, direction).frequencies_hz(2)
+    exact = natural_frequencies_hz(device, Direction(direction), 2)
+    assert_allclose(exact, fe, rtol=BRIEF_RTOL)
+    assert_allclose(exact, fe, rtol=FE_RTOL)
+
+
+def test_fe_converges_from_above_at_h4() -> None:
+    """Sanity of the FE itself: Rayleigh-Ritz upper bound, error ratio ~16 per halving."""
+    device = DeviceParameters()
+    exact = natural_frequencies_hz(device, Direction.SENSE, 2)
+    err = [FEModel(device, "sense", n).frequencies_hz(2)[1] / exact[1] - 1 for n in (5, 10)]
+    assert err[0] > 0 and err[1] > 0
+    assert_allclose(err[0] / err[1], 16.0, rtol=0.1)
+
+
+def test_sense_and_drive_differ_in_the_right_direction() -> None:
+    """Table 1 has a = b, so only J33 > J22 separates them: sense is the lower one."""
+    device = DeviceParameters()
+    fs = FEModel(device, "sense").frequencies_hz(1)[0]
+    fd = FEModel(device, "drive").frequencies_hz(1)[0]
+    assert fs < fd
+    assert_allclose(natural_frequencies_hz(device, Direction.SENSE, 1)[0], fs, rtol=FE_RTOL)
+    assert_allclose(natural_frequencies_hz(device, Direction.DRIVE, 1)[0], fd, rtol=FE_RTOL)
+
+
+@pytest.mark.parametrize("direction", ["sense", "drive"])
+@pytest.mark.parametrize("geometry", ["table1", "e_is_body_length", "rect_section"])
+def test_compliance_matches_fe(geometry: str, direction: str) -> None:
+    """Hermite cubics are nodally exact for tip loads: 8 elements suffice; 1e-12 (seen 1e-15)."""
+    device = _device(geometry)
+    fe = FEModel(device, direction, n_el=8)
+    assert_allclose(exact_compliance(device, fe.ei), fe.compliance_m_per_n(), rtol=1e-12)
+
+
+def _fe_pull_in(device: DeviceParameters, fe: FEModel) -> float:
+    """Pull-in as the maximum voltage along the FE equilibrium path V(d), numerically."""
+    c = fe.compliance_m_per_n()
+    k_area = device.permittivity * device.electrode_area
+    g = device.gap
+
+    def neg_v2(d: float) -> float:
+        return -2 * d * (g - d) ** 2 / (c * k_area)
+
+    res = minimize_scalar(neg_v2, bounds=(0.0, g), method="bounded", options={"xatol": 1e-15})
+    assert_allclose(res.x, g / 3, rtol=1e-5)  # the classic one-third-gap instability
+    return math.sqrt(-res.fun)
+
+
+@pytest.mark.parametrize("direction", ["sense", "drive"])
+@pytest.mark.parametrize("geometry", ["table1", "rect_section"])
+def test_pull_in_matches_fe(geometry: str, direction: str) -> None:
+    """Exact pull-in vs FE equilibrium path maximum: 1e-9; the 8-mode model within 1e-6."""
+    device = _device(geometry)
+    fe = FEModel(device, direction, n_el=8)
+    v_fe = _fe_pull_in(device, fe)
+    assert_allclose(exact_pull_in_voltage(device, direction), v_fe, rtol=1e-9)
+    dm = getattr(OperatingPoint(device, n_modes=8), direction)
+    assert_allclose(dm.pull_in_v, v_fe, rtol=1e-6)
+    assert dm.pull_in_v >= v_fe  # Galerkin is stiffer: pull-in from above
+
+
+def test_pull_in_table1_value() -> None:
+    """Table 1 as printed: exact pull-in 34.3042 V (both directions, a = b)."""
+    device = DeviceParameters()
+    v_fe = _fe_pull_in(device, FEModel(device, "sense", n_el=8))
+    assert_allclose(v_fe, 34.30422763733, rtol=1e-9)
+
+
+def _fe_biased_frequencies(device: DeviceParameters, fe: FEModel, vdc: float) -> np.ndarray:
+    """FE frequencies linearised at the FE static equilibrium under bias vdc."""
+    c = fe.compliance_m_per_n()
+    k_area = device.permittivity * device.electrode_area
+    g = device.gap
+
+    def residual(d: float) -> float:
+        return d - c * k_area * vdc**2 / (2 * (g - d) ** 2)
+
+    d = brentq(residual, 0.0, g / 3, xtol=1e-20, rtol=1e-15)
+    k_e = k_area * vdc**2 / (g - d) ** 3
+    return fe.frequencies_hz(2, com_spring_n_per_m=k_e)
+
+
+@pytest.mark.parametrize("direction", ["sense", "drive"])
+@pytest.mark.parametrize("geometry", ["table1", "rect_section"])
+@pytest.mark.parametrize("bias", ["20V", "0.9Vpi"])
+def test_biased_frequencies_match_fe(geometry: str, direction: str, bias: str) -> None:
+    """4-mode Galerkin with electrostatic softening vs FE (beam rotary inertia in both).
+
+    Brief: 0.1%. Measured: mode 1 5e-9 (20 V) and 1e-7 (0.9 V_pi) relative, mode 2 ~1e-8.
+    """
+    device = _device(geometry)
+    vdc = 20.0 if bias == "20V" else 0.9 * exact_pull_in_voltage(device, direction)
+    fe = FEModel(device, direction, rotary_inertia=True)
+    f_fe = _fe_biased_frequencies(device, fe, vdc)
+    vd, vs = (0.0, vdc) if direction == "sense" else (vdc, 0.0)
+    f_op = OperatingPoint(device, vd, vs, n_modes=4).uncoupled_frequencies_hz(direction)[:2]
+    assert_allclose(f_op, f_fe, rtol=BRIEF_RTOL)
+    assert_allclose(f_op, f_fe, rtol=1e-6)
+    # Softening really happened (2% to 15% here), far more than the tolerance.
+    assert f_fe[0] < 0.98 * fe.frequencies_hz(1)[0]
+
+
+@pytest.mark.parametrize("direction", ["sense", "drive"])
+def test_rotary_inertia_switch_matches_fe(direction: str) -> None:
+    """Unbiased 4-mode model with and without beam rotary inertia vs the matching FE."""
+    device = DeviceParameters()
+    for rotary in (False, True):
+        op = OperatingPoint(device, n_modes=4, beam_rotary_inertia=rotary)
+        f_fe = FEModel(device, direction, rotary_inertia=rotary).frequencies_hz(2)
+        assert_allclose(op.uncoupled_frequencies_hz(direction)[0], f_fe[0], rtol=1e-7)
+        assert_allclose(op.uncoupled_frequencies_hz(direction)[1], f_fe[1], rtol=1e-4)
