@@ -333,6 +333,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         sys.stderr.write(f"cberb {args.command}: error: {message}\n")
         return EXIT_USAGE
+    except ArithmeticError as exc:
+        # Overflow or division by zero from extreme (but individually valid) parameters.
+        sys.stderr.write(
+            f"cberb {args.command}: error: these parameters leave the numerical range of the "
+            f"model ({type(exc).__name__}); allowed: values closer to a MEMS device\n"
+        )
+        return EXIT_USAGE
     except KeyboardInterrupt:
         sys.stderr.write(f"cberb {args.command}: interrupted\n")
         return 130

@@ -41,14 +41,15 @@ def _as_freqs(
     for name, arr in (("lower_hz", lo), ("upper_hz", hi)):
         bad = ~np.isfinite(arr) | (arr <= 0)
         if np.any(bad):
-            raise InversionError(
-                f"{name}={np.asarray(arr)[bad].flat[0]!r} Hz; allowed: a finite frequency > 0"
-            )
-    if np.any(hi < lo):
-        i = np.flatnonzero(np.broadcast_to(hi < lo, np.broadcast(lo, hi).shape).ravel())[0]
+            value = float(np.asarray(arr)[bad].flat[0])
+            raise InversionError(f"{name}={value!r} Hz; allowed: a finite frequency > 0 Hz")
+    shape = np.broadcast(lo, hi).shape
+    below = np.broadcast_to(hi < lo, shape)
+    if np.any(below):
+        i = int(np.flatnonzero(below.ravel())[0])
         raise InversionError(
-            f"upper_hz={np.broadcast_to(hi, np.broadcast(lo, hi).shape).flat[i]!r} is below "
-            f"lower_hz={np.broadcast_to(lo, np.broadcast(lo, hi).shape).flat[i]!r}; "
+            f"upper_hz={float(np.broadcast_to(hi, shape).flat[i])!r} Hz is below "
+            f"lower_hz={float(np.broadcast_to(lo, shape).flat[i])!r} Hz; "
             "allowed: upper_hz >= lower_hz"
         )
     return lo, hi

@@ -13,8 +13,11 @@ from .errors import ParameterError
 __all__ = ["DeviceParameters", "PARAMETER_UNITS", "check_finite", "parse_overrides"]
 
 
-def _p(default: float, unit: str, doc: str) -> Any:
-    return field(default=default, metadata={"unit": unit, "doc": doc})
+_LENGTH_RANGE = (1e-9, 1.0)
+
+
+def _p(default: float, unit: str, doc: str, bounds: tuple[float, float] = _LENGTH_RANGE) -> Any:
+    return field(default=default, metadata={"unit": unit, "doc": doc, "bounds": bounds})
 
 
 @dataclass(frozen=True)
@@ -34,9 +37,9 @@ class DeviceParameters:
     electrode_width: float = _p(10e-6, "m", "electrode width h (area h x L_M)")
     gap: float = _p(2e-6, "m", "electrode gap g at rest")
     eccentricity: float = _p(50e-6, "m", "distance e from beam tip to body centre of mass")
-    youngs_modulus: float = _p(160e9, "Pa", "Young's modulus E")
-    density: float = _p(2330.0, "kg/m^3", "mass density rho")
-    permittivity: float = _p(8.854e-12, "F/m", "permittivity epsilon of the gap")
+    youngs_modulus: float = _p(160e9, "Pa", "Young's modulus E", (1e6, 1e13))
+    density: float = _p(2330.0, "kg/m^3", "mass density rho", (1.0, 1e5))
+    permittivity: float = _p(8.854e-12, "F/m", "permittivity epsilon of the gap", (1e-12, 1e-6))
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -46,12 +49,24 @@ class DeviceParameters:
                     f"{f.name}={value!r} is not a number; allowed: a finite positive "
                     f"value in {f.metadata['unit']}"
                 )
-            check_finite(f.name, float(value), unit=f.metadata["unit"], positive=True)
-            object.__setattr__(self, f.name, float(value))
+            v = check_finite(f.name, float(value), unit=f.metadata["unit"], positive=True)
+            lo, hi = f.metadata["bounds"]
+            if not lo <= v <= hi:
+                raise ParameterError(
+                    f"{f.name}={v:g} {f.metadata['unit']} is not physical for a MEMS device; "
+                    f"allowed: {lo:g} to {hi:g} {f.metadata['unit']}"
+                )
+            object.__setattr__(self, f.name, v)
         if self.eccentricity > self.body_length:
             raise ParameterError(
                 f"eccentricity={self.eccentricity:g} m exceeds body_length="
                 f"{self.body_length:g} m; allowed: 0 < eccentricity <= body_length"
+            )
+        if self.beam_length <= max(self.beam_width, self.beam_thickness):
+            raise ParameterError(
+                f"beam_length={self.beam_length:g} m is not longer than its section "
+                f"({self.beam_width:g} x {self.beam_thickness:g} m); allowed: a slender beam, "
+                "beam_length > beam_width and beam_thickness"
             )
         if self.gap >= self.beam_length:
             raise ParameterError(
@@ -124,7 +139,7 @@ def check_finite(
     suffix = f" {unit}" if unit else ""
     try:
         v = float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ParameterError(f"{name}={value!r} is not a number") from None
     if not math.isfinite(v):
         raise ParameterError(f"{name}={value!r} is not finite; allowed: a finite number{suffix}")
