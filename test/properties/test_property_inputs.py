@@ -106,7 +106,7 @@ def test_cli_frequencies_never_escapes(omegas: list[float]) -> None:
 @settings(max_examples=500, deadline=None)
 @given(
     overrides=st.dictionaries(
-        st.sampled_from(list(PARAMETER_UNITS) + ["unknown_field"]), numbers, max_size=3
+        st.sampled_from([*PARAMETER_UNITS, "unknown_field"]), numbers, max_size=3
     )
 )
 def test_device_parameters_refuse_with_reason(overrides: dict) -> None:
