@@ -7,7 +7,6 @@ Works both under colcon on a ROS 2 install (rclpy from the distribution) and wit
 from __future__ import annotations
 
 import os
-from glob import glob
 
 from setuptools import find_packages, setup
 
@@ -15,19 +14,24 @@ package_name = "cberb_ros"
 here = os.path.dirname(os.path.abspath(__file__))
 
 
-def _sample_bags() -> list[str]:
-    """Sample bags shipped in ``bags/``, as paths relative to this file (may be empty)."""
-    found = glob(os.path.join(here, "bags", "*"))
-    return sorted(os.path.relpath(p, here) for p in found if os.path.isfile(p))
+def _sample_bags() -> list[tuple[str, list[str]]]:
+    """Sample bags shipped in ``bags/`` (files and bag directories), as data_files entries."""
+    entries: list[tuple[str, list[str]]] = []
+    root = os.path.join(here, "bags")
+    for folder, _dirs, files in sorted(os.walk(root)):
+        paths = sorted(os.path.relpath(os.path.join(folder, f), here) for f in files)
+        if paths:
+            rel = os.path.relpath(folder, root)
+            dest = "share/" + package_name + "/bags" + ("" if rel == "." else "/" + rel)
+            entries.append((dest, paths))
+    return entries
 
 
 data_files = [
     ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
     ("share/" + package_name, ["package.xml"]),
+    *_sample_bags(),
 ]
-sample_bags = _sample_bags()
-if sample_bags:
-    data_files.append(("share/" + package_name + "/bags", sample_bags))
 
 setup(
     name=package_name,

@@ -35,7 +35,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-EXECUTORS = ("single", "multi", "events", "events-future")
+EXECUTORS = ("single", "multi", "events", "events-future", "events-future-1s", "events-once-1s")
+# Cheapest on evidence (docs/benchmarks_nodes.md): the helper processes use it.
+HELPER_EXECUTOR = "events-future-1s"
 
 
 # --------------------------------------------------------------------------------------
@@ -44,12 +46,14 @@ EXECUTORS = ("single", "multi", "events", "events-future")
 
 
 def spin(node: Any, executor: str) -> None:
-    """Spin ``node`` until SIGINT/SIGTERM with the named executor.
+    """Spin ``node`` until SIGINT/SIGTERM (rclpy's handlers) with the named executor.
 
-    ``single``: ``SingleThreadedExecutor.spin()``; ``multi``: ``MultiThreadedExecutor``;
+    ``single``: ``SingleThreadedExecutor.spin()``; ``multi``: ``MultiThreadedExecutor.spin()``;
     ``events``: ``rclpy.experimental.EventsExecutor.spin()``; ``events-future``: the same
-    executor spun on a future that never completes (``spin_until_future_complete``),
-    which in this rclpy waits on a condition instead of polling.
+    executor spun on a future that never completes, without a timeout;
+    ``events-future-1s``: the same with ``timeout_sec=1.0`` in a loop; ``events-once-1s``:
+    ``spin_once(timeout_sec=1.0)`` in a loop. In this rclpy (9.1.2) ``events`` and
+    ``events-future`` poll (a core at 100 %) and ignore SIGINT; the timed variants wait.
     """
     import rclpy
     from rclpy.executors import (
@@ -63,16 +67,24 @@ def spin(node: Any, executor: str) -> None:
         ex: Any = SingleThreadedExecutor()
     elif executor == "multi":
         ex = MultiThreadedExecutor()
-    elif executor in ("events", "events-future"):
+    elif executor.startswith("events"):
         from rclpy.experimental import EventsExecutor
 
         ex = EventsExecutor()
     else:
         raise ValueError(f"executor {executor!r} not in {EXECUTORS}")
     ex.add_node(node)
+    ok = node.context.ok
     try:
         if executor == "events-future":
             ex.spin_until_future_complete(Future())
+        elif executor == "events-future-1s":
+            never: Future[None] = Future()
+            while ok():
+                ex.spin_until_future_complete(never, timeout_sec=1.0)
+        elif executor == "events-once-1s":
+            while ok():
+                ex.spin_once(timeout_sec=1.0)
         else:
             ex.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -83,17 +95,13 @@ def spin(node: Any, executor: str) -> None:
         rclpy.try_shutdown()
 
 
-def add_executor_arg(ap: argparse.ArgumentParser, default: str = "events-future") -> None:
+def add_executor_arg(ap: argparse.ArgumentParser, default: str = HELPER_EXECUTOR) -> None:
     ap.add_argument("--executor", choices=EXECUTORS, default=default)
 
 
 # --------------------------------------------------------------------------------------
 # Helper roles (rclpy imported lazily)
 # --------------------------------------------------------------------------------------
-
-
-def _stamp_ns(stamp: Any) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def command_value(k: int, lo: float, hi: float, n_levels: int) -> float:
@@ -212,18 +220,24 @@ def _role_command(args: argparse.Namespace) -> None:
 
 
 def feed_frequencies(n: int, vdc_sense: float = 5.0) -> NDArray[np.float64]:
-    """``n`` (lower_hz, upper_hz) pairs of the mode-matched default device at rates
-    spread over ±30 rad/s, for feeding ``modal_frequencies``."""
-    from cberb_ros.model import DeviceParameters, coupled_frequencies, mode_matched_point
+    """Rows (lower_hz, upper_hz, whirl sign, rate) of the mode-matched default device (the
+    nodes' default operating point) at ``n`` rates over ±20 rad/s."""
+    from cberb_ros.model import (
+        DeviceParameters,
+        coupled_frequencies,
+        mode_matched_point,
+        whirl_sign,
+    )
 
     op = mode_matched_point(DeviceParameters(), vdc_sense=vdc_sense)
-    rates = np.linspace(-30.0, 30.0, n)
+    rates = np.linspace(-20.0, 20.0, n)
     sw = coupled_frequencies(op, rates)
-    return np.stack([sw.lower_hz, sw.upper_hz, rates], axis=1)
+    return np.stack([sw.lower_hz, sw.upper_hz, whirl_sign(op, rates), rates], axis=1)
 
 
 def _role_feed(args: argparse.Namespace) -> None:
-    """Publish ``modal_frequencies`` (x=lower_hz, y=upper_hz, z=true rate) at ``--rate``."""
+    """Publish ``modal_frequencies`` (x lower_hz, y upper_hz, z whirl) at ``--rate``, stamped
+    with the publication time; the rows cycle through ``feed_frequencies``."""
     import rclpy
     from geometry_msgs.msg import Vector3Stamped
     from rclpy.node import Node
@@ -242,10 +256,11 @@ def _role_feed(args: argparse.Namespace) -> None:
     def on_timer() -> None:
         i = tick[0]
         tick[0] = i + 1
-        lo, hi, _ = table[i % n]
+        lo, hi, whirl, _ = table[i % n]
         v = msg.vector
         v.x = lo
         v.y = hi
+        v.z = whirl
         t = now()
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t, 1_000_000_000)
         pub.publish(msg)
@@ -391,8 +406,12 @@ class CpuWindow:
         return 100.0 * self.cpu_s / self.wall_s
 
 
-def cpu_window(pids: Sequence[int], duration_s: float) -> dict[int, CpuWindow]:
-    """Sample psutil ``cpu_times`` of each pid at the start and end of a window."""
+def cpu_window(pids: Sequence[int], duration_s: float) -> tuple[dict[int, CpuWindow], float]:
+    """Sample psutil ``cpu_times`` of each pid at the start and end of a window.
+
+    Also returns the machine's busy share over the window (percent of all cores), to show
+    how much else was running.
+    """
     import psutil
 
     procs = {pid: psutil.Process(pid) for pid in pids}
@@ -404,12 +423,18 @@ def cpu_window(pids: Sequence[int], duration_s: float) -> dict[int, CpuWindow]:
             out[pid] = t.user + t.system
         return out
 
-    c0 = snap()
+    def busy() -> tuple[float, float]:
+        t = psutil.cpu_times()
+        total = sum(t)
+        return total - t.idle - getattr(t, "iowait", 0.0), total
+
+    c0, b0 = snap(), busy()
     w0, n0 = time.monotonic(), time.time_ns()
     time.sleep(duration_s)
-    c1 = snap()
+    c1, b1 = snap(), busy()
     w1, n1 = time.monotonic(), time.time_ns()
-    return {pid: CpuWindow(w1 - w0, c1[pid] - c0[pid], n0, n1) for pid in pids}
+    machine = 100.0 * (b1[0] - b0[0]) / max(1e-9, b1[1] - b0[1])
+    return {pid: CpuWindow(w1 - w0, c1[pid] - c0[pid], n0, n1) for pid in pids}, machine
 
 
 def percentiles(x: NDArray[Any], qs: Sequence[float] = (50.0, 99.0)) -> list[float]:
@@ -437,44 +462,40 @@ def rate_and_jitter(recv_ns: NDArray[np.int64], rate_hz: float, wall_s: float) -
     }
 
 
-def step_latency(
+def first_reflecting(
     onset_ns: NDArray[np.int64],
     onset_value: NDArray[np.float64],
     levels: NDArray[np.float64],
-    out_t_ns: NDArray[np.int64],
+    recv_ns: NDArray[np.int64],
     out_value: NDArray[np.float64],
     tol: float,
-) -> tuple[NDArray[np.float64], int, int]:
-    """Time from each command step's publication to the first output sample reflecting it.
+) -> tuple[NDArray[np.int64], int]:
+    """Index of the first output sample reflecting each command step (-1: none).
 
     Each output value is mapped to the nearest of the distinct command ``levels`` (within
-    ``tol``); among the steps that used that level, it is attributed to the latest one
-    published before the sample. A sample that reflects step ``j`` also reflects every
-    earlier step not yet seen (superseded steps are counted, and measured to that sample).
-
-    Returns (latencies in seconds for reflected steps, number superseded, unmatched samples).
+    ``tol``) and attributed to the latest step using that level published before the
+    sample's receipt. A sample reflecting step ``j`` also reflects every earlier step not
+    yet seen (a step superseded before any sample showed it is measured to that sample).
+    Samples must be in receipt order. Returns (indices, number of unmatched samples).
     """
-    lat = np.full(onset_ns.size, np.nan)
-    seen = -1
-    superseded = 0
-    unmatched = 0
+    first = np.full(onset_ns.size, -1, dtype=np.int64)
+    if onset_ns.size == 0 or recv_ns.size == 0:
+        return first, 0
     level_of_onset = np.abs(onset_value[:, None] - levels[None, :]).argmin(axis=1)
-    for t, y in zip(out_t_ns.tolist(), out_value.tolist(), strict=True):
-        d = np.abs(levels - y)
-        m = int(d.argmin())
-        if d[m] > tol:
-            unmatched += 1
-            continue
-        # Latest onset before t that used level m.
-        k = int(np.searchsorted(onset_ns, t, side="right")) - 1
+    d = np.abs(out_value[:, None] - levels[None, :])
+    level_of_out = d.argmin(axis=1)
+    matched = d[np.arange(d.shape[0]), level_of_out] <= tol
+    last_before = np.searchsorted(onset_ns, recv_ns, side="right") - 1
+    seen = -1
+    for i in np.flatnonzero(matched).tolist():
+        k = int(last_before[i])
+        m = level_of_out[i]
         while k > seen and level_of_onset[k] != m:
             k -= 1
-        if k <= seen:
-            continue
-        superseded += k - seen - 1
-        lat[seen + 1 : k + 1] = (t - onset_ns[seen + 1 : k + 1]) * 1e-9
-        seen = k
-    return lat[np.isfinite(lat)], superseded, unmatched
+        if k > seen:
+            first[seen + 1 : k + 1] = i
+            seen = k
+    return first, int((~matched).sum())
 
 
 # --------------------------------------------------------------------------------------
@@ -492,7 +513,7 @@ def _main(argv: list[str] | None = None) -> None:
     p.add_argument("--topic", default="spin_rate_cmd")
     p.add_argument("--rate", type=float, default=1000.0)
     p.add_argument("--hold-ms", type=float, default=10.0)
-    p.add_argument("--axis", choices=("x", "y", "z"), default="z")
+    p.add_argument("--axis", choices=("x", "y", "z"), default="x")
     p.add_argument("--lo", type=float, default=-20.0, help="lowest command, rad/s")
     p.add_argument("--hi", type=float, default=20.0, help="highest command, rad/s")
     p.add_argument("--levels", type=int, default=41)

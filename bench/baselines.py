@@ -1,15 +1,19 @@
 """Bare rclpy nodes: the baselines that the node benchmarks divide by.
 
-    python bench/baselines.py timer --rate 1000 --executor events-future
-    python bench/baselines.py republish --executor events-future
+    python bench/baselines.py timer --rate 1000 --executor events-future-1s
+    python bench/baselines.py republish --executor events-future-1s
 
 ``timer`` publishes one constant ``sensor_msgs/Imu`` on ``imu/data_raw`` from a timer, the
-least a node publishing at that rate can do. ``republish`` subscribes ``modal_frequencies``
-(``geometry_msgs/Vector3Stamped``) and publishes each message as an ``Imu`` on
-``rate_estimate`` with the header (stamp) copied and the vector in ``angular_velocity``.
+least a node publishing at that rate can do. With ``--follow`` it also subscribes
+``spin_rate_cmd`` (``geometry_msgs/Vector3Stamped``), and each sample carries the latest
+command's x in ``angular_velocity.x`` and the tick's system time in its stamp: the least a
+node reflecting commands can do, the baseline for command-to-output latency.
+``republish`` subscribes ``modal_frequencies`` (``Vector3Stamped``) and publishes each
+message as an ``Imu`` on ``rate_estimate``, header (stamp) copied, vector in
+``angular_velocity``.
 
-QoS matches the nodes under test: reliable, keep last 10 (``--qos sensor`` for best effort).
-Remap topics with ``--ros-args -r from:=to`` as for any node.
+QoS is the nodes' (cberb_ros.nodes._common, not imported to stay bare): outputs reliable
+keep-last 100, inputs best effort keep-last 100. Remap topics with ``--ros-args -r a:=b``.
 """
 
 from __future__ import annotations
@@ -21,32 +25,53 @@ from typing import Any
 import _measure
 
 
-def _qos(name: str) -> Any:
-    from rclpy.qos import qos_profile_sensor_data
+def _qos(reliable: bool) -> Any:
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    return qos_profile_sensor_data if name == "sensor" else 10
+    r = ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=r)
 
 
-def timer_node(rate_hz: float, qos: str) -> Any:
+def timer_node(rate_hz: float, follow: bool) -> Any:
     from rclpy.node import Node
     from sensor_msgs.msg import Imu
 
     node = Node("bare_timer")
-    pub = node.create_publisher(Imu, "imu/data_raw", _qos(qos))
+    pub = node.create_publisher(Imu, "imu/data_raw", _qos(True))
     msg = Imu()
     msg.header.frame_id = "imu"
     publish = pub.publish
-    node.create_timer(1.0 / rate_hz, lambda: publish(msg))
+    if not follow:
+        node.create_timer(1.0 / rate_hz, lambda: publish(msg))
+        return node
+
+    import time
+
+    from geometry_msgs.msg import Vector3Stamped
+
+    av = msg.angular_velocity
+    stamp = msg.header.stamp
+    now = time.time_ns
+
+    def on_cmd(cmd: Any) -> None:
+        av.x = cmd.vector.x
+
+    def on_timer() -> None:
+        stamp.sec, stamp.nanosec = divmod(now(), 1_000_000_000)
+        publish(msg)
+
+    node.create_subscription(Vector3Stamped, "spin_rate_cmd", on_cmd, _qos(False))
+    node.create_timer(1.0 / rate_hz, on_timer)
     return node
 
 
-def republish_node(qos: str) -> Any:
+def republish_node() -> Any:
     from geometry_msgs.msg import Vector3Stamped
     from rclpy.node import Node
     from sensor_msgs.msg import Imu
 
     node = Node("bare_republisher")
-    pub = node.create_publisher(Imu, "rate_estimate", _qos(qos))
+    pub = node.create_publisher(Imu, "rate_estimate", _qos(True))
     out = Imu()
     publish = pub.publish
 
@@ -55,7 +80,7 @@ def republish_node(qos: str) -> Any:
         out.angular_velocity = msg.vector
         publish(out)
 
-    node.create_subscription(Vector3Stamped, "modal_frequencies", on_msg, _qos(qos))
+    node.create_subscription(Vector3Stamped, "modal_frequencies", on_msg, _qos(False))
     return node
 
 
@@ -68,14 +93,13 @@ def main(argv: list[str] | None = None) -> None:
     sub = ap.add_subparsers(dest="kind", required=True)
     p = sub.add_parser("timer")
     p.add_argument("--rate", type=float, default=1000.0, help="publish rate, Hz")
-    p.add_argument("--qos", choices=("default", "sensor"), default="default")
+    p.add_argument("--follow", action="store_true", help="reflect spin_rate_cmd x, stamp ticks")
     _measure.add_executor_arg(p)
     p = sub.add_parser("republish")
-    p.add_argument("--qos", choices=("default", "sensor"), default="default")
     _measure.add_executor_arg(p)
     args = ap.parse_args(ros_args)
     rclpy.init(args=["x", *argv])
-    node = timer_node(args.rate, args.qos) if args.kind == "timer" else republish_node(args.qos)
+    node = timer_node(args.rate, args.follow) if args.kind == "timer" else republish_node()
     _measure.spin(node, args.executor)
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from collections.abc import Callable, Sequence
 from typing import Any, NoReturn
@@ -346,11 +347,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     if result is None:
         return 0
     exit_code = int(result.pop("_exit_code", 0))
-    if args.json:
-        json.dump(result, sys.stdout, allow_nan=False)
-        sys.stdout.write("\n")
-    else:
-        _print_human(result)
+    try:
+        if args.json:
+            json.dump(result, sys.stdout, allow_nan=False)
+            sys.stdout.write("\n")
+        else:
+            _print_human(result)
+        sys.stdout.flush()
+    except BrokenPipeError:
+        # A reader such as `head` closed the pipe: not an error of ours, and no traceback.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
     return exit_code
 
 

@@ -138,11 +138,14 @@ def test_manifest_and_marker_installed(workspace: Workspace) -> None:
 
 
 def test_sample_bags_installed(workspace: Workspace) -> None:
-    bags = sorted(p.name for p in (REPO / "bags").glob("*") if p.is_file())
-    if not bags:
+    src = REPO / "bags"
+    shipped = sorted(str(p.relative_to(src)) for p in src.rglob("*") if p.is_file())
+    if not shipped:
         pytest.skip("no sample bags in bags/ yet")
     installed = workspace.prefix / "share" / PACKAGE / "bags"
-    assert sorted(p.name for p in installed.iterdir()) == bags
+    got = sorted(str(p.relative_to(installed)) for p in installed.rglob("*") if p.is_file())
+    assert got == shipped
+    assert any(name.endswith(".mcap") for name in got)
 
 
 def test_installed_package_shadows_source(workspace: Workspace) -> None:

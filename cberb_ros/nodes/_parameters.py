@@ -15,7 +15,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.parameter import Parameter
 
 from ..model.errors import ParameterError
@@ -126,9 +126,13 @@ def coerce(spec: ParamSpec, param: Parameter[Any]) -> float | int | bool | str:
             raise ParameterError(f"{spec.name}={v!r} is not finite; allowed: a finite number{unit}")
         if spec.low is not None and (v <= spec.low if spec.low_open else v < spec.low):
             op = ">" if spec.low_open else ">="
-            raise ParameterError(f"{spec.name}={v:g}{unit} is out of range; allowed: {op} {spec.low:g}{unit}")
+            raise ParameterError(
+                f"{spec.name}={v:g}{unit} is out of range; allowed: {op} {spec.low:g}{unit}"
+            )
         if spec.high is not None and v > spec.high:
-            raise ParameterError(f"{spec.name}={v:g}{unit} is out of range; allowed: <= {spec.high:g}{unit}")
+            raise ParameterError(
+                f"{spec.name}={v:g}{unit} is out of range; allowed: <= {spec.high:g}{unit}"
+            )
         return v
     if spec.kind == "bool":
         if t is not Parameter.Type.BOOL:
@@ -270,10 +274,19 @@ def profile_from(config: Mapping[str, Any]) -> RateProfile:
     )
 
 
-def check_vdc_drive(config: Mapping[str, Any], old: Mapping[str, Any], changed: Iterable[str]) -> None:
-    """vdc_drive on its own must be a valid bias; with mode_match it must not change."""
-    if "vdc_drive" not in changed and "mode_match" not in changed:
-        return
+def check_vdc_drive(
+    config: Mapping[str, Any],
+    changed: Iterable[str],
+    requested: Iterable[str],
+) -> None:
+    """vdc_drive must be a valid bias; while mode_match is true it only changes with it.
+
+    A change of vdc_drive alone under mode_match would have no effect: it is refused
+    rather than silently ignored. Set together with mode_match (one atomic request, as
+    rate_estimator does when it follows gyro_sim) the value is stored for later.
+    """
+    if "vdc_drive" not in changed:
+        return  # unchanged: in use it is checked with the operating point, else it waits
     # The value itself first: NaN, negative and pull-in are refused for what they are.
     build_operating_point(
         device_from(config),
@@ -282,7 +295,7 @@ def check_vdc_drive(config: Mapping[str, Any], old: Mapping[str, Any], changed: 
         mode_match=False,
         quality_factor=float(config["quality_factor"]),
     )
-    if config["mode_match"] and float(config["vdc_drive"]) != float(old["vdc_drive"]):
+    if config["mode_match"] and "mode_match" not in set(requested):
         raise ParameterError(
             f"vdc_drive={float(config['vdc_drive']):g} V is not used while mode_match is true "
             "(the drive bias is chosen to match the modes); set mode_match to false with it"
@@ -290,8 +303,15 @@ def check_vdc_drive(config: Mapping[str, Any], old: Mapping[str, Any], changed: 
 
 
 PROFILE_SPECS = [
-    ParamSpec("profile", "none", "built-in rate profile used until a command arrives", choices=PROFILE_KINDS),
+    ParamSpec(
+        "profile",
+        "none",
+        "built-in rate profile used until a command arrives",
+        choices=PROFILE_KINDS,
+    ),
     ParamSpec("profile_amplitude", 1.0, "amplitude of the built-in profile", unit="rad/s"),
-    ParamSpec("profile_period", 10.0, "period of the built-in profile", unit="s", low=0.0, low_open=True),
+    ParamSpec(
+        "profile_period", 10.0, "period of the built-in profile", unit="s", low=0.0, low_open=True
+    ),
     ParamSpec("profile_offset", 0.0, "offset added to the built-in profile", unit="rad/s"),
 ]

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 from .diagnostics import (
     REGIMES,
-    DiagnosticLevel,
     Diagnosis,
+    DiagnosticLevel,
     OperatingPointSummary,
     diagnose,
     summarize,

@@ -136,7 +136,7 @@ def diagnose(
     sweep = coupled_frequencies(op, rate)
     sens = float(np.abs(split_slope_hz_per_rad_s(op, rate)))
     ratio = sens / s.matched_sensitivity_hz_per_rad_s
-    var = float(RateEstimator(op, noise).rate_variance(rate)) if noise.enabled else 0.0
+    var = float(RateEstimator(op, noise).rate_variance(rate)[0]) if noise.enabled else 0.0
     level = DiagnosticLevel.OK
     notes: list[str] = []
 
@@ -154,7 +154,8 @@ def diagnose(
         level = DiagnosticLevel.WARN
         notes.append(
             f"sensitivity {sens:.3g} Hz per rad/s is {ratio:.2%} of the matched "
-            f"{s.matched_sensitivity_hz_per_rad_s:.4g}; zero-rate split {s.zero_rate_split_hz:.4g} Hz"
+            f"{s.matched_sensitivity_hz_per_rad_s:.4g}; "
+            f"zero-rate split {s.zero_rate_split_hz:.4g} Hz"
         )
     else:
         regime = "mismatched-linear"

@@ -69,7 +69,9 @@ class RateEstimator:
             )
         return np.asarray(np.where(floor, 0.0, rate)), np.asarray(valid | floor)
 
-    def _magnitude(self, mean_hz: NDArray[np.float64], split_hz: NDArray[np.float64]) -> NDArray[np.float64]:
+    def _magnitude(
+        self, mean_hz: NDArray[np.float64], split_hz: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
         """|rate| of a pair with this mean and a split of this (signed) size, sign of the split."""
         s = np.abs(split_hz)
         rate, _ = self.estimate(mean_hz - 0.5 * s, mean_hz + 0.5 * s, 1)
@@ -99,5 +101,8 @@ class RateEstimator:
         up = self._magnitude(mean, split + self.split_std_hz)
         down = self._magnitude(mean, split - self.split_std_hz)
         var = (0.5 * (up - down)) ** 2
-        return np.asarray(np.maximum(np.where(np.isfinite(var), var, VARIANCE_FLOOR_RAD2_S2),
-                                     VARIANCE_FLOOR_RAD2_S2))
+        return np.asarray(
+            np.maximum(
+                np.where(np.isfinite(var), var, VARIANCE_FLOOR_RAD2_S2), VARIANCE_FLOOR_RAD2_S2
+            )
+        )

@@ -14,7 +14,6 @@ from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.signal import lfilter
 
 from ..model.errors import ParameterError
 from ..model.gyroscopic import coupled_frequencies, whirl_sign
@@ -221,24 +220,28 @@ class FmGyroSimulator:
         """
         rate = float(rate_rad_s)
         if rate != self._last_rate:
-            r, c = self._clamp(np.array([rate]))
+            r, cl = self._clamp(np.array([rate]))
             sweep = coupled_frequencies(self._op, r)
             base = int(whirl_sign(self._op, r)[0])
             f_lo, f_hi = float(sweep.lower_hz[0]), float(sweep.upper_hz[0])
             a = abs(float(r[0]))
             if self._var_at is None or abs(a - self._var_at) > _VARIANCE_REL * max(a, self._var_at):
-                self._var = float(self._estimator.variance_from_pair(sweep.lower_hz, sweep.upper_hz)[0])
+                self._var = float(
+                    self._estimator.variance_from_pair(sweep.lower_hz, sweep.upper_hz)[0]
+                )
                 self._var_at = a
             self._last_true = (f_lo, f_hi, base, self._var)
             self._last_rate = rate
-            self._last_applied = (float(r[0]), bool(c[0]))
+            self._last_applied = (float(r[0]), bool(cl[0]))
             self._ideal = None
         applied, clamped = self._last_applied
         f_lo, f_hi, base, var = self._last_true
         if not self._noise.enabled:
             if self._ideal is None:
                 est, ok = self._estimator.estimate(np.array([f_lo]), np.array([f_hi]), base)
-                self._ideal = Sample(applied, f_lo, f_hi, base, float(est[0]), bool(ok[0]), var, clamped)
+                self._ideal = Sample(
+                    applied, f_lo, f_hi, base, float(est[0]), bool(ok[0]), var, clamped
+                )
             return self._ideal
         w = self._row()
         if self._sig is None:
@@ -256,8 +259,8 @@ class FmGyroSimulator:
         whirl = base if base != 0 else 1
         if lo > hi:
             lo, hi, whirl = hi, lo, -whirl
-        est, ok = self._estimator.estimate(np.array([lo]), np.array([hi]), whirl)
-        return Sample(applied, lo, hi, whirl, float(est[0]), bool(ok[0]), var, clamped)
+        est, valid = self._estimator.estimate(np.array([lo]), np.array([hi]), whirl)
+        return Sample(applied, lo, hi, whirl, float(est[0]), bool(valid[0]), var, clamped)
 
     def simulate(self, rate_rad_s: ArrayLike) -> Measurement:
         """Samples at every rate of a 1-D array (one per sample period), vectorised.
@@ -277,6 +280,8 @@ class FmGyroSimulator:
         if n == 0 or not self._noise.enabled:
             lo, hi, whirl = sweep.lower_hz, sweep.upper_hz, base
         else:
+            from scipy.signal import lfilter  # lazily: a slow import the nodes never need
+
             w = self._draw(n)
             if self._sig is None:
                 self._sig = (float(sweep.lower_hz[0]), float(sweep.upper_hz[0]))

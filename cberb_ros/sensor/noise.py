@@ -45,7 +45,9 @@ class NoiseSettings:
         ):
             value = check_finite(name, getattr(self, name), unit=unit, non_negative=True)
             object.__setattr__(self, name, value)
-        bw = check_finite("tracker_bandwidth_hz", self.tracker_bandwidth_hz, unit="Hz", positive=True)
+        bw = check_finite(
+            "tracker_bandwidth_hz", self.tracker_bandwidth_hz, unit="Hz", positive=True
+        )
         object.__setattr__(self, "tracker_bandwidth_hz", bw)
 
     @property
@@ -53,7 +55,9 @@ class NoiseSettings:
         """Stationary standard deviation of one tracker's white noise, Hz (0 if disabled)."""
         if not self.enabled:
             return 0.0
-        return self.white_noise_hz_per_sqrt_hz * math.sqrt(0.5 * math.pi * self.tracker_bandwidth_hz)
+        return self.white_noise_hz_per_sqrt_hz * math.sqrt(
+            0.5 * math.pi * self.tracker_bandwidth_hz
+        )
 
     @property
     def split_std_hz(self) -> float:

@@ -35,7 +35,9 @@ class RateProfile:
         if self.kind not in PROFILE_KINDS:
             raise ParameterError(f"profile={self.kind!r}; allowed: {', '.join(PROFILE_KINDS)}")
         object.__setattr__(
-            self, "amplitude_rad_s", check_finite("profile_amplitude", self.amplitude_rad_s, unit="rad/s")
+            self,
+            "amplitude_rad_s",
+            check_finite("profile_amplitude", self.amplitude_rad_s, unit="rad/s"),
         )
         object.__setattr__(
             self, "offset_rad_s", check_finite("profile_offset", self.offset_rad_s, unit="rad/s")

@@ -24,16 +24,20 @@ import math
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-from scipy.linalg import eigh
+from scipy.linalg import eig, eigh
 from scipy.optimize import brentq, minimize_scalar
 
 from cberb_ros.model import (
     DeviceParameters,
     Direction,
     OperatingPoint,
+    all_coupled_frequencies_hz,
+    coupled_frequencies,
     exact_compliance,
     exact_pull_in_voltage,
+    instability_region,
     natural_frequencies_hz,
+    whirl_sign,
 )
 
 N_ELEMENTS = 40
@@ -51,6 +55,50 @@ GEOMETRIES = {
     # a != b makes the sense and drive section stiffnesses differ.
     "rect_section": {"beam_width": 8e-6, "beam_thickness": 12e-6},
 }
+
+
+def _assemble(element: np.ndarray, n_el: int) -> np.ndarray:
+    """Assemble equal 4x4 Hermite elements on [0, 1] and clamp w(0) = theta(0) = 0."""
+    nd = 2 * (n_el + 1)
+    out = np.zeros((nd, nd))
+    for i in range(n_el):
+        s = slice(2 * i, 2 * i + 4)
+        out[s, s] += element
+    return out[2:, 2:]
+
+
+def hermite_matrices(n_el: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Clamped (stiffness int w''^2, mass int w^2, rotary int w'^2), unit coefficients."""
+    h = 1.0 / n_el
+    ke = np.array(
+        [
+            [12, 6 * h, -12, 6 * h],
+            [6 * h, 4 * h * h, -6 * h, 2 * h * h],
+            [-12, -6 * h, 12, -6 * h],
+            [6 * h, 2 * h * h, -6 * h, 4 * h * h],
+        ]
+    )
+    me = np.array(
+        [
+            [156, 22 * h, 54, -13 * h],
+            [22 * h, 4 * h * h, 13 * h, -3 * h * h],
+            [54, 13 * h, 156, -22 * h],
+            [-13 * h, -3 * h * h, -22 * h, 4 * h * h],
+        ]
+    )
+    mr = np.array(
+        [
+            [36, 3 * h, -36, 3 * h],
+            [3 * h, 4 * h * h, -3 * h, -h * h],
+            [-36, -3 * h, 36, -3 * h],
+            [3 * h, -h * h, -3 * h, 4 * h * h],
+        ]
+    )
+    return (
+        _assemble(ke / h**3, n_el),
+        _assemble(me * h / 420, n_el),
+        _assemble(mr / (30 * h), n_el),
+    )
 
 
 class FEModel:
@@ -79,51 +127,12 @@ class FEModel:
         jh = jbody / (m_line * length**3)
         rot = device.density * self.area_moment / (m_line * length**2) if rotary_inertia else 0.0
 
-        h = 1.0 / n_el
-        ke = (
-            np.array(
-                [
-                    [12, 6 * h, -12, 6 * h],
-                    [6 * h, 4 * h * h, -6 * h, 2 * h * h],
-                    [-12, -6 * h, 12, -6 * h],
-                    [6 * h, 2 * h * h, -6 * h, 4 * h * h],
-                ]
-            )
-            / h**3
-        )
-        me = (
-            h
-            / 420
-            * np.array(
-                [
-                    [156, 22 * h, 54, -13 * h],
-                    [22 * h, 4 * h * h, 13 * h, -3 * h * h],
-                    [54, 13 * h, 156, -22 * h],
-                    [-13 * h, -3 * h * h, -22 * h, 4 * h * h],
-                ]
-            )
-        )
-        me = me + rot / (30 * h) * np.array(
-            [
-                [36, 3 * h, -36, 3 * h],
-                [3 * h, 4 * h * h, -3 * h, -h * h],
-                [-36, -3 * h, 36, -3 * h],
-                [3 * h, -h * h, -3 * h, 4 * h * h],
-            ]
-        )
-        nd = 2 * (n_el + 1)
-        k = np.zeros((nd, nd))
-        m = np.zeros((nd, nd))
-        for i in range(n_el):
-            s = slice(2 * i, 2 * i + 4)
-            k[s, s] += ke
-            m[s, s] += me
-        m[-2:, -2:] += mh * np.array([[1.0, self.eh], [self.eh, self.eh**2]])
-        m[-1, -1] += jh
-        self.k = k[2:, 2:]  # clamp w(0) = theta(0) = 0
-        self.m = m[2:, 2:]
+        self.k, mt, mr = hermite_matrices(n_el)
+        self.m = mt + rot * mr
+        self.m[-2:, -2:] += mh * np.array([[1.0, self.eh], [self.eh, self.eh**2]])
+        self.m[-1, -1] += jh
         # Centre-of-mass displacement (in units of L) per DOF: w_L + e theta_L.
-        self.com = np.zeros(nd - 2)
+        self.com = np.zeros(self.k.shape[0])
         self.com[-2:] = [1.0, self.eh]
 
     def compliance_m_per_n(self) -> float:
@@ -135,6 +144,9 @@ class FEModel:
         k = self.k - com_spring_n_per_m * self.length**3 / self.ei * np.outer(self.com, self.com)
         mu = eigh(self.m, k, eigvals_only=True)[::-1][:n]
         return self.freq_scale_hz / np.sqrt(mu)
+
+
+DEVICE = DeviceParameters()
 
 
 def _device(name: str) -> DeviceParameters:
@@ -214,8 +226,8 @@ def test_pull_in_table1_value() -> None:
     assert_allclose(v_fe, 34.30422763733, rtol=1e-9)
 
 
-def _fe_biased_frequencies(device: DeviceParameters, fe: FEModel, vdc: float) -> np.ndarray:
-    """FE frequencies linearised at the FE static equilibrium under bias vdc."""
+def _fe_com_spring(device: DeviceParameters, fe: FEModel, vdc: float) -> float:
+    """Electrostatic negative stiffness (N/m) at the FE static equilibrium under vdc."""
     c = fe.compliance_m_per_n()
     k_area = device.permittivity * device.electrode_area
     g = device.gap
@@ -224,8 +236,12 @@ def _fe_biased_frequencies(device: DeviceParameters, fe: FEModel, vdc: float) ->
         return d - c * k_area * vdc**2 / (2 * (g - d) ** 2)
 
     d = brentq(residual, 0.0, g / 3, xtol=1e-20, rtol=1e-15)
-    k_e = k_area * vdc**2 / (g - d) ** 3
-    return fe.frequencies_hz(2, com_spring_n_per_m=k_e)
+    return k_area * vdc**2 / (g - d) ** 3
+
+
+def _fe_biased_frequencies(device: DeviceParameters, fe: FEModel, vdc: float) -> np.ndarray:
+    """FE frequencies linearised at the FE static equilibrium under bias vdc."""
+    return fe.frequencies_hz(2, com_spring_n_per_m=_fe_com_spring(device, fe, vdc))
 
 
 @pytest.mark.parametrize("direction", ["sense", "drive"])
@@ -257,3 +273,145 @@ def test_rotary_inertia_switch_matches_fe(direction: str) -> None:
         f_fe = FEModel(device, direction, rotary_inertia=rotary).frequencies_hz(2)
         assert_allclose(op.uncoupled_frequencies_hz(direction)[0], f_fe[0], rtol=1e-7)
         assert_allclose(op.uncoupled_frequencies_hz(direction)[1], f_fe[1], rtol=1e-4)
+
+
+# Spinning FE: both bending directions, Coriolis and centrifugal terms, built from the
+# rotating-frame kinetic energy. Beam: 1/2 m [(v_t - Omega w)^2 + (w_t + Omega v)^2]
+# plus section rotary inertia; end body: the same for its centre of mass
+# (v_c = v_L + e v'_L) and, for its attitude (beta = v'_L about axis 3, gamma = -w'_L
+# about axis 2, body frame = Rz(beta) Ry(gamma)), to second order
+#   J33 beta_t^2 / 2 + J22 gamma_t^2 / 2 + Omega^2 [(J22 - J11) beta^2 + (J33 - J11) gamma^2] / 2
+#   + Omega [(J33 - J11) gamma beta_t - J22 beta gamma_t].
+# A Lagrangian term q_t^T B q gives the gyroscopic matrix B - B^T.
+
+
+class SpinningFE:
+    """Nondimensional (mass rho a b L, stiffness E I_drive / L^3) spinning FE, DOFs [v; w]."""
+
+    def __init__(
+        self,
+        device: DeviceParameters,
+        vdc_drive: float = 0.0,
+        vdc_sense: float = 0.0,
+        n_el: int = 12,
+    ) -> None:
+        sense = FEModel(device, "sense", n_el)
+        drive = FEModel(device, "drive", n_el)
+        length, a, b = device.beam_length, device.beam_width, device.beam_thickness
+        m_ref = device.density * a * b * length
+        k_ref = drive.ei / length**3
+        self.time_ref_s = math.sqrt(m_ref / k_ref)
+        n = sense.k.shape[0]
+        self.n = n
+        _, mt, mr = hermite_matrices(n_el)
+        mass = device.density * device.body_length * device.body_width * device.body_thickness
+        lm, am, bm = device.body_length, device.body_width, device.body_thickness
+        j11 = mass * (am**2 + bm**2) / 12 / (m_ref * length**2)
+        j22 = mass * (lm**2 + bm**2) / 12 / (m_ref * length**2)
+        j33 = mass * (lm**2 + am**2) / 12 / (m_ref * length**2)
+        mh = mass / m_ref
+        rs = device.density * sense.area_moment / (m_ref * length)
+        rd = device.density * drive.area_moment / (m_ref * length)
+        c = sense.com
+        cc = np.outer(c, c)
+        tt = np.zeros((n, n))
+        tt[-1, -1] = 1.0
+        z = np.zeros((n, n))
+        self.m = np.block(
+            [[mt + rs * mr + mh * cc + j33 * tt, z], [z, mt + rd * mr + mh * cc + j22 * tt]]
+        )
+        self.a = np.block(
+            [
+                [mt - rs * mr + mh * cc + (j22 - j11) * tt, z],
+                [z, mt - rd * mr + mh * cc + (j33 - j11) * tt],
+            ]
+        )
+        g_vw = -(2 * mt + 2 * mh * cc + (j33 + j22 - j11) * tt)
+        self.g = np.block([[z, g_vw], [-g_vw.T, z]])
+        ks = sense.k * (sense.ei / drive.ei)
+        kd = drive.k.copy()
+        for k_block, fe, vdc in ((ks, sense, vdc_sense), (kd, drive, vdc_drive)):
+            if vdc > 0:
+                k_e = _fe_com_spring(device, fe, vdc)
+                k_block -= k_e * length**3 / drive.ei * cc
+        self.k = np.block([[ks, z], [z, kd]])
+        self.com = c
+
+    def eigs(self, omega: float) -> tuple[np.ndarray, np.ndarray]:
+        """Eigenvalues s (1/s) and displacement eigenvectors, inverse companion form."""
+        wh = omega * self.time_ref_s
+        n2 = 2 * self.n
+        eye, z = np.eye(n2), np.zeros((n2, n2))
+        a = np.block([[z, eye], [-(self.k - wh**2 * self.a), -wh * self.g]])
+        b = np.block([[eye, z], [z, self.m]])
+        mu, vecs = eig(b, a)  # mu = 1 / s: the slow modes are the large, well-conditioned ones
+        return 1 / mu / self.time_ref_s, vecs[:n2]
+
+    def frequencies_hz(self, omega: float) -> np.ndarray:
+        s, _ = self.eigs(omega)
+        return np.sort(s.imag[s.imag > 0])[:2] / (2 * math.pi)
+
+    def whirl(self, omega: float) -> int:
+        s, vecs = self.eigs(omega)
+        pos = np.flatnonzero(s.imag > 0)
+        j = pos[np.argmin(s.imag[pos])]
+        y = self.com @ vecs[: self.n, j]
+        z = self.com @ vecs[self.n :, j]
+        return int(np.sign(np.imag(y * np.conj(z))))
+
+    def critical_speeds_rad_s(self) -> list[float]:
+        """Rates where K - Omega^2 A of a direction turns singular (divergence edges)."""
+        out = []
+        for sl in (slice(0, self.n), slice(self.n, 2 * self.n)):
+            mu = eigh(self.a[sl, sl], self.k[sl, sl], eigvals_only=True)[-1]
+            out.append(1 / math.sqrt(mu) / self.time_ref_s)
+        return sorted(out)
+
+
+SPIN_RATES = [0.0, 1.0, 100.0, 1e4, 5e4, 9e4]
+
+
+@pytest.mark.parametrize(("vdc_drive", "vdc_sense"), [(0.0, 0.0), (10.0, 5.0)])
+def test_spinning_fe_matches_reduced_model(vdc_drive: float, vdc_sense: float) -> None:
+    """Coupled lower/upper frequencies up to 9e4 rad/s: 8-mode model vs spinning FE.
+
+    Brief-level checks of Coriolis, centrifugal and body-inertia terms by an independent
+    assembly. Measured (12-element FE): 8 modes 7e-9, 4 modes 1.4e-7; the paper's single-
+    mode model 0.34% on the lower branch (worst at 9e4 rad/s, next to the divergence band),
+    1.2e-4 on the upper, and its split at 0 and 30 rad/s to 2e-9 (0 V) and 1.2e-6 (biased).
+    """
+    fe = SpinningFE(DEVICE, vdc_drive, vdc_sense)
+    f_fe = np.array([fe.frequencies_hz(w) for w in SPIN_RATES])
+    op8 = OperatingPoint(DEVICE, vdc_drive, vdc_sense, n_modes=8)
+    assert_allclose(all_coupled_frequencies_hz(op8, SPIN_RATES)[:, :2], f_fe, rtol=1e-7)
+    sw = coupled_frequencies(OperatingPoint(DEVICE, vdc_drive, vdc_sense), SPIN_RATES)
+    assert_allclose(sw.lower_hz, f_fe[:, 0], rtol=4e-3)
+    assert_allclose(sw.upper_hz, f_fe[:, 1], rtol=2e-4)
+    # The split at a robot-scale rate, where the gyroscope is used.
+    low = np.array([fe.frequencies_hz(w) for w in (0.0, 30.0)])
+    sw_low = coupled_frequencies(OperatingPoint(DEVICE, vdc_drive, vdc_sense), [0.0, 30.0])
+    assert_allclose(sw_low.split_hz, low[:, 1] - low[:, 0], rtol=1e-5)
+
+
+def test_spinning_fe_whirl_sign() -> None:
+    """Lower mode whirls with the spin in the FE too (COM motion, Im(Y conj Z))."""
+    fe = SpinningFE(DEVICE)
+    op = OperatingPoint(DEVICE)
+    for w in (-3e4, -10.0, -0.1, 0.1, 10.0, 3e4):
+        assert fe.whirl(w) == int(whirl_sign(op, w)) == int(np.sign(w))
+
+
+@pytest.mark.parametrize(("vdc_drive", "vdc_sense"), [(0.0, 0.0), (10.0, 5.0)])
+def test_spinning_fe_divergence_band(vdc_drive: float, vdc_sense: float) -> None:
+    """FE critical speeds vs the single-mode instability region (seen 3e-9 and 5.3e-4)."""
+    fe = SpinningFE(DEVICE, vdc_drive, vdc_sense)
+    edges = fe.critical_speeds_rad_s()
+    region = instability_region(OperatingPoint(DEVICE, vdc_drive, vdc_sense))
+    assert len(region) == 1
+    assert_allclose(region[0], edges, rtol=1e-3)
+    # FE diverges between the edges and is stable (Re s ~ 0) just outside.
+    mid = 0.5 * (edges[0] + edges[1])
+    assert fe.eigs(mid)[0].real.max() > 1.0
+    for w in (0.999 * edges[0], 1.001 * edges[1]):
+        s = fe.eigs(w)[0]
+        assert np.abs(s.real).max() < 1e-6 * np.abs(s).max()

@@ -1,0 +1,303 @@
+"""The gyro topics and the configuration record every bag carries (ROS-free).
+
+A bag made by ``cberb simulate`` or ``cberb record`` stores, in metadata.yaml
+``custom_data`` (and in the MCAP ``rosbag2`` metadata record), everything needed to
+rebuild the operating point and re-run the measurement model, so replay needs no other
+input:
+
+==========================  =================================================================
+key                         value (all strings, as rosbag2 requires)
+==========================  =================================================================
+``cberb_ros.format``        layout version of these keys, ``"1"``
+``cberb_ros.version``       package version that made the bag
+``cberb_ros.source``        ``simulate`` (``cberb simulate``) or ``record`` (``cberb record``)
+``cberb_ros.parameters``    JSON object: the gyro_sim parameter set, by parameter name (device
+                            fields, ``quality_factor``, ``mode_match``, ``vdc_sense``,
+                            ``vdc_drive``, noise settings, ``sensitive_axis``, ``frame_id``,
+                            ``publish_rate``, ``seed``, the ``profile*`` parameters)
+``cberb_ros.operating_point``  JSON object, derived (for readers; not needed by replay):
+                            ``vdc_drive_v`` and ``vdc_sense_v`` actually applied (with
+                            ``mode_match`` the matched drive bias), rest frequencies and split
+``cberb_ros.command``       the command line that made the bag
+==========================  =================================================================
+
+JSON floats are written with ``repr`` precision, so the operating point and the noise are
+rebuilt bit for bit.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import math
+import shlex
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from cberb_ros import __version__
+from cberb_ros.bags.errors import BagError
+from cberb_ros.model.errors import CberbError
+from cberb_ros.model.gyroscopic import coupled_frequencies
+from cberb_ros.model.parameters import DeviceParameters
+from cberb_ros.model.reduced import OperatingPoint
+from cberb_ros.sensor.noise import NoiseSettings
+from cberb_ros.sensor.operating import build_operating_point, max_rate_rad_s
+from cberb_ros.sensor.profiles import RateProfile
+
+# --- topics (absolute names, as recorded) -------------------------------------------------
+SPIN_RATE_CMD = "/spin_rate_cmd"
+MODAL_FREQUENCIES = "/modal_frequencies"
+IMU_DATA_RAW = "/imu/data_raw"
+RATE_ESTIMATE = "/rate_estimate"
+DIAGNOSTICS = "/diagnostics"
+GYRO_TOPICS = (SPIN_RATE_CMD, MODAL_FREQUENCIES, IMU_DATA_RAW, RATE_ESTIMATE, DIAGNOSTICS)
+
+VECTOR3_STAMPED = "geometry_msgs/msg/Vector3Stamped"
+IMU = "sensor_msgs/msg/Imu"
+DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
+TOPIC_TYPES = {
+    SPIN_RATE_CMD: VECTOR3_STAMPED,
+    MODAL_FREQUENCIES: VECTOR3_STAMPED,
+    IMU_DATA_RAW: IMU,
+    RATE_ESTIMATE: IMU,
+    DIAGNOSTICS: DIAGNOSTIC_ARRAY,
+}
+AXES = ("x", "y", "z")
+
+# --- custom_data keys ---------------------------------------------------------------------
+KEY_FORMAT = "cberb_ros.format"
+KEY_VERSION = "cberb_ros.version"
+KEY_SOURCE = "cberb_ros.source"
+KEY_PARAMETERS = "cberb_ros.parameters"
+KEY_OPERATING_POINT = "cberb_ros.operating_point"
+KEY_COMMAND = "cberb_ros.command"
+FORMAT_VERSION = "1"
+SOURCES = ("simulate", "record")
+
+DEVICE_NAMES = tuple(f.name for f in dataclasses.fields(DeviceParameters))
+
+
+@dataclass(frozen=True)
+class GyroConfig:
+    """What made a bag: operating point, noise, sampling, seed, profile (gyro_sim parameters).
+
+    Field names are gyro_sim's parameter names (``device`` expands to its fields), so a
+    configuration read from a running node and one written by ``cberb simulate`` are the
+    same record.
+    """
+
+    device: DeviceParameters = field(default_factory=DeviceParameters)
+    mode_match: bool = True
+    vdc_sense: float = 5.0
+    vdc_drive: float = 10.0
+    quality_factor: float = 1.0e4
+    noise: NoiseSettings = field(default_factory=NoiseSettings)
+    publish_rate: float = 200.0
+    seed: int = 0
+    sensitive_axis: str = "x"
+    frame_id: str = "imu_link"
+    profile: RateProfile = field(default_factory=RateProfile)
+    version: str = __version__
+    source: str = "simulate"
+    command: str = ""
+
+    def __post_init__(self) -> None:
+        """Check the fields replay depends on."""
+        if self.sensitive_axis not in AXES:
+            msg = f"sensitive_axis={self.sensitive_axis!r}; allowed: {', '.join(AXES)}"
+            raise BagError(msg)
+        if not (math.isfinite(self.publish_rate) and self.publish_rate > 0):
+            msg = f"publish_rate={self.publish_rate!r} Hz; allowed: a finite rate > 0"
+            raise BagError(msg)
+
+    @property
+    def axis_index(self) -> int:
+        """0, 1 or 2 for the sensitive axis."""
+        return AXES.index(self.sensitive_axis)
+
+    def operating_point(self) -> OperatingPoint:
+        """The operating point (cached by ``build_operating_point``).
+
+        Raises:
+            PullInError, ParameterError: The biases are not a valid operating point.
+        """
+        return build_operating_point(
+            self.device,
+            vdc_drive=self.vdc_drive,
+            vdc_sense=self.vdc_sense,
+            mode_match=self.mode_match,
+            quality_factor=self.quality_factor,
+        )
+
+    # --- gyro_sim parameters --------------------------------------------------------------
+
+    def parameters(self) -> dict[str, Any]:
+        """The gyro_sim parameter set (name -> value) of this configuration."""
+        out: dict[str, Any] = {n: getattr(self.device, n) for n in DEVICE_NAMES}
+        out.update(
+            quality_factor=self.quality_factor,
+            mode_match=self.mode_match,
+            vdc_sense=self.vdc_sense,
+            vdc_drive=self.vdc_drive,
+            noise=self.noise.enabled,
+            white_noise_hz_per_sqrt_hz=self.noise.white_noise_hz_per_sqrt_hz,
+            drift_hz_per_sqrt_s=self.noise.drift_hz_per_sqrt_s,
+            tracker_bandwidth_hz=self.noise.tracker_bandwidth_hz,
+            sensitive_axis=self.sensitive_axis,
+            frame_id=self.frame_id,
+            publish_rate=self.publish_rate,
+            seed=self.seed,
+            profile=self.profile.kind,
+            profile_amplitude=self.profile.amplitude_rad_s,
+            profile_period=self.profile.period_s,
+            profile_offset=self.profile.offset_rad_s,
+        )
+        return out
+
+    @classmethod
+    def from_parameters(
+        cls,
+        params: Mapping[str, Any],
+        *,
+        source: str = "record",
+        command: str = "",
+        version: str = "",
+    ) -> GyroConfig:
+        """A configuration from gyro_sim parameter values; missing names take the defaults.
+
+        Raises:
+            BagError: A value has the wrong type or is out of range.
+        """
+        base = cls()
+        d = base.parameters()
+        d.update({k: v for k, v in params.items() if k in d})
+        try:
+            device = DeviceParameters(**{n: float(d[n]) for n in DEVICE_NAMES})
+            noise = NoiseSettings(
+                enabled=bool(d["noise"]),
+                white_noise_hz_per_sqrt_hz=float(d["white_noise_hz_per_sqrt_hz"]),
+                drift_hz_per_sqrt_s=float(d["drift_hz_per_sqrt_s"]),
+                tracker_bandwidth_hz=float(d["tracker_bandwidth_hz"]),
+            )
+            profile = RateProfile(
+                kind=str(d["profile"]),
+                amplitude_rad_s=float(d["profile_amplitude"]),
+                period_s=float(d["profile_period"]),
+                offset_rad_s=float(d["profile_offset"]),
+            )
+            seed = d["seed"]
+            if isinstance(seed, bool) or int(seed) != seed or int(seed) < 0:
+                msg = f"seed={seed!r}; allowed: an integer >= 0"
+                raise BagError(msg)
+            return cls(
+                device=device,
+                mode_match=bool(d["mode_match"]),
+                vdc_sense=float(d["vdc_sense"]),
+                vdc_drive=float(d["vdc_drive"]),
+                quality_factor=float(d["quality_factor"]),
+                noise=noise,
+                publish_rate=float(d["publish_rate"]),
+                seed=int(seed),
+                sensitive_axis=str(d["sensitive_axis"]),
+                frame_id=str(d["frame_id"]),
+                profile=profile,
+                version=version or __version__,
+                source=source,
+                command=command,
+            )
+        except BagError:
+            raise
+        except (CberbError, TypeError, ValueError, KeyError) as exc:
+            msg = f"bad gyro configuration: {exc}"
+            raise BagError(msg) from None
+
+    # --- custom_data ----------------------------------------------------------------------
+
+    def custom_data(self) -> dict[str, str]:
+        """The ``custom_data`` entries of a bag made with this configuration."""
+        out = {
+            KEY_FORMAT: FORMAT_VERSION,
+            KEY_VERSION: self.version,
+            KEY_SOURCE: self.source,
+            KEY_PARAMETERS: json.dumps(self.parameters(), sort_keys=True),
+            KEY_COMMAND: self.command,
+        }
+        # An invalid point is refused where it is used; the record itself stays readable.
+        with contextlib.suppress(CberbError):
+            out[KEY_OPERATING_POINT] = json.dumps(operating_point_summary(self.operating_point()))
+        return out
+
+    @classmethod
+    def from_custom_data(cls, custom: Mapping[str, str], *, where: str = "bag") -> GyroConfig:
+        """The configuration a bag carries.
+
+        Raises:
+            BagError: The bag has no cberb_ros configuration, or it is malformed.
+        """
+        text = custom.get(KEY_PARAMETERS)
+        if not text:
+            msg = (
+                f"{where}: no {KEY_PARAMETERS!r} in the bag's custom_data; it was not made by "
+                "cberb simulate or cberb record, so its operating point is unknown"
+            )
+            raise BagError(msg)
+        try:
+            params = json.loads(text)
+        except json.JSONDecodeError as exc:
+            msg = f"{where}: {KEY_PARAMETERS} is not JSON: {exc}"
+            raise BagError(msg) from None
+        if not isinstance(params, dict):
+            msg = f"{where}: {KEY_PARAMETERS} is not a JSON object"
+            raise BagError(msg)
+        return cls.from_parameters(
+            params,
+            source=custom.get(KEY_SOURCE, ""),
+            command=custom.get(KEY_COMMAND, ""),
+            version=custom.get(KEY_VERSION, ""),
+        )
+
+
+def operating_point_summary(op: OperatingPoint) -> dict[str, float]:
+    """The applied biases and rest frequencies of an operating point (JSON-ready)."""
+    zero = coupled_frequencies(op, 0.0)
+    return {
+        "vdc_drive_v": float(op.vdc_drive),
+        "vdc_sense_v": float(op.vdc_sense),
+        "quality_factor": float(op.quality_factor),
+        "zero_rate_lower_hz": float(zero.lower_hz),
+        "zero_rate_upper_hz": float(zero.upper_hz),
+        "zero_rate_split_hz": float(zero.split_hz),
+        "max_rate_rad_s": float(max_rate_rad_s(op)),
+    }
+
+
+def command_line(argv: Sequence[str]) -> str:
+    """A shell-quoted command line."""
+    return shlex.join(list(argv))
+
+
+__all__ = [
+    "AXES",
+    "DEVICE_NAMES",
+    "DIAGNOSTICS",
+    "DIAGNOSTIC_ARRAY",
+    "GYRO_TOPICS",
+    "IMU",
+    "IMU_DATA_RAW",
+    "KEY_COMMAND",
+    "KEY_FORMAT",
+    "KEY_OPERATING_POINT",
+    "KEY_PARAMETERS",
+    "KEY_SOURCE",
+    "KEY_VERSION",
+    "MODAL_FREQUENCIES",
+    "RATE_ESTIMATE",
+    "SPIN_RATE_CMD",
+    "TOPIC_TYPES",
+    "VECTOR3_STAMPED",
+    "GyroConfig",
+    "command_line",
+    "operating_point_summary",
+]

@@ -1,0 +1,231 @@
+"""What both nodes share: QoS, parameter handling, Imu and diagnostics conversion, main()."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Iterable, Mapping
+from typing import Any
+
+import rclpy
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _impl
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu
+
+from ..model.errors import CberbError
+from ..sensor.diagnostics import Diagnosis
+from ._parameters import (
+    AXES,
+    NOISE_NAMES,
+    OP_NAMES,
+    ParamSpec,
+    check_vdc_drive,
+    coerce,
+    descriptor,
+    noise_from,
+    operating_point_from,
+)
+from ._startup import stop_requested
+from .errors import StartupError
+
+__all__ = [
+    "INPUT_QOS",
+    "SENSOR_QOS",
+    "UNMEASURED_VARIANCE",
+    "ConfiguredNode",
+    "ImuTemplate",
+    "run",
+    "stamp_from_ns",
+    "to_status",
+]
+
+# Sensor topics: a reliable publisher matches both reliable subscribers (the default
+# profile) and best-effort ones (SensorDataQoS); a best-effort publisher would leave
+# reliable subscribers with nothing. Volatile: no late-joiner replay. Keep-last 100 rather
+# than 10: when a simulated clock advances in steps, or a tick runs late, one tick publishes
+# a burst of samples (publish_rate / clock rate of them), and a shallow history would drop
+# the start of every burst.
+SENSOR_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+# Inputs: best effort matches publishers of either reliability; deep for the same bursts.
+INPUT_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
+# Variance of the two angular-velocity axes the single-axis gyroscope does not measure:
+# (1000 rad/s)^2, finite (REP 145 has no per-axis "not provided") and large enough that any
+# filter ignores the 0.0 they carry.
+UNMEASURED_VARIANCE = 1.0e6
+
+_NS = 1_000_000_000
+_RCLError = _impl.RCLError
+
+
+def stamp_from_ns(ns: int) -> Time:
+    return Time(sec=ns // _NS, nanosec=ns % _NS)
+
+
+class ImuTemplate:
+    """A reusable sensor_msgs/Imu following REP 145 for a single-axis rate sensor."""
+
+    def __init__(self, frame_id: str, axis: str) -> None:
+        self.msg = Imu()
+        self.msg.header.frame_id = frame_id
+        self.msg.orientation_covariance[0] = -1.0  # orientation not provided
+        self.msg.linear_acceleration_covariance[0] = -1.0  # acceleration not provided
+        self.axis = axis
+        self.index = AXES.index(axis)
+        for i in range(3):
+            self.msg.angular_velocity_covariance[4 * i] = UNMEASURED_VARIANCE
+
+    def fill(
+        self, stamp: Time, rate_rad_s: float, variance: float, frame_id: str | None = None
+    ) -> Imu:
+        m = self.msg
+        m.header.stamp = stamp
+        if frame_id is not None:
+            m.header.frame_id = frame_id
+        setattr(m.angular_velocity, self.axis, float(rate_rad_s))
+        m.angular_velocity_covariance[4 * self.index] = float(variance)
+        return m
+
+
+def to_status(diagnosis: Diagnosis, name: str) -> DiagnosticStatus:
+    return DiagnosticStatus(
+        level=bytes([int(diagnosis.level)]),
+        name=name,
+        message=diagnosis.message,
+        hardware_id="cberb",
+        values=[KeyValue(key=k, value=v) for k, v in diagnosis.values],
+    )
+
+
+class ConfiguredNode(Node):
+    """A node whose parameters are validated before they are set, then applied.
+
+    The on-set callback is registered before any parameter is declared, so start-up
+    overrides go through the same validation as ``ros2 param set``; a refused start-up
+    value raises StartupError with the reason.
+    """
+
+    def __init__(self, node_name: str, specs: Iterable[ParamSpec], **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        self._specs = {s.name: s for s in specs}
+        self._config: dict[str, Any] = {s.name: s.default for s in self._specs.values()}
+        self._pending: tuple[dict[str, Any], set[str], dict[str, Any]] | None = None
+        self._live = False
+        self._refusal = ""
+        self.add_on_set_parameters_callback(self._on_set)
+        self.add_post_set_parameters_callback(self._on_post_set)
+        for spec in self._specs.values():
+            try:
+                self.declare_parameter(spec.name, spec.default, descriptor(spec))
+            except InvalidParameterValueException:
+                raise StartupError(self._refusal) from None
+            except InvalidParameterTypeException as exc:
+                raise StartupError(f"{spec.name}: {' '.join(str(exc).split())}") from None
+        # The parameters are valid together: build what depends on them.
+        self.op = operating_point_from(self._config)
+        self.noise = noise_from(self._config)
+
+    @property
+    def config(self) -> Mapping[str, Any]:
+        return self._config
+
+    # Hooks for subclasses ------------------------------------------------------------------
+    def _validate_extra(self, candidate: Mapping[str, Any], changed: set[str]) -> dict[str, Any]:
+        """Validate node-specific values; return derived objects for ``_apply``."""
+        return {}
+
+    def _apply(self, changed: set[str], derived: Mapping[str, Any]) -> None:
+        """Apply validated changes to a running node."""
+
+    # Callbacks -----------------------------------------------------------------------------
+    def _on_set(self, params: list[Parameter[Any]]) -> SetParametersResult:
+        ours = [p for p in params if p.name in self._specs]
+        if not ours:
+            return SetParametersResult(successful=True)
+        try:
+            candidate = dict(self._config)
+            for p in ours:
+                candidate[p.name] = coerce(self._specs[p.name], p)
+            changed = {n for n in candidate if candidate[n] != self._config[n]}
+            requested = {p.name for p in ours}
+            derived: dict[str, Any] = {}
+            # At start-up the biases are checked once the last of them is declared, so that
+            # a device override is never judged against a default bias.
+            check_op = (changed & OP_NAMES) if self._live else ("vdc_drive" in requested)
+            if check_op:
+                derived["op"] = operating_point_from(candidate)
+                check_vdc_drive(candidate, changed, requested)
+            if changed & set(NOISE_NAMES):
+                derived["noise"] = noise_from(candidate)
+            derived.update(self._validate_extra(candidate, changed))
+        except (CberbError, ValueError) as exc:
+            self._refusal = " ".join(str(exc).split())
+            return SetParametersResult(successful=False, reason=self._refusal)
+        self._pending = (candidate, changed, derived)
+        return SetParametersResult(successful=True)
+
+    def _on_post_set(self, params: list[Parameter[Any]]) -> None:
+        if self._pending is None:
+            return
+        candidate, changed, derived = self._pending
+        self._pending = None
+        self._config = candidate
+        if not self._live or not changed:
+            return
+        if "op" in derived:
+            self.op = derived["op"]
+        if "noise" in derived:
+            self.noise = derived["noise"]
+        self._apply(changed, derived)
+
+
+def run(factory: Callable[[], Node], args: list[str] | None, prog: str) -> int:
+    """Init, spin until Ctrl-C / SIGTERM, shut down; exit code 2 on a refused start-up value."""
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:  # a malformed --ros-args: rclpy's own error, on one line
+        print(f"{prog}: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
+    node: Node | None = None
+    try:
+        try:
+            node = factory()
+        except CberbError as exc:
+            print(f"{prog}: error: {' '.join(str(exc).split())}", file=sys.stderr)
+            return 2
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        try:
+            if not stop_requested():
+                executor.spin()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        except _RCLError:
+            # SIGTERM shuts the context down under a running callback, whose next publish
+            # then fails: that is the shutdown, not an error. Anything else is.
+            if rclpy.ok(context=node.context):
+                raise
+        finally:
+            executor.shutdown(timeout_sec=1.0)
+        return 0
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()

@@ -1,0 +1,224 @@
+"""The gyro_sim node: the CBERB FM gyroscope as a ROS 2 IMU (REP 145, REP 103).
+
+Subscribes ``spin_rate_cmd`` (geometry_msgs/Vector3Stamped, rad/s in the sensor frame) or
+runs a built-in profile; publishes ``modal_frequencies`` (x lower Hz, y upper Hz, z whirl
+sign of the lower mode), ``imu/data_raw`` (sensor_msgs/Imu, the simulator's own FM rate
+estimate on the sensitive axis) and ``/diagnostics``. See docs/nodes.md.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Vector3Stamped
+from sensor_msgs.msg import Imu
+
+from ..sensor.diagnostics import diagnose
+from ..sensor.measurement import FmGyroSimulator, Sample
+from ..sensor.profiles import RateProfile
+from ._common import (
+    INPUT_QOS,
+    SENSOR_QOS,
+    ConfiguredNode,
+    ImuTemplate,
+    stamp_from_ns,
+    to_status,
+)
+from ._parameters import PROFILE_SPECS, ParamSpec, common_specs, profile_from
+
+__all__ = ["GyroSimNode"]
+
+_NS = 1_000_000_000
+# A timer this late (or a clock jump this large) restarts the sample clock instead of
+# back-filling every missed sample.
+_MAX_CATCH_UP_NS = _NS // 2
+_THROTTLE_S = 5.0
+
+
+def _specs() -> list[ParamSpec]:
+    return [
+        *common_specs(),
+        ParamSpec("seed", 0, "seed of the noise generator", low=0, high=2**31 - 1, read_only=True),
+        ParamSpec(
+            "publish_rate",
+            200.0,
+            "sample and publish rate; the timer runs on the node clock (use_sim_time)",
+            unit="Hz",
+            low=0.0,
+            low_open=True,
+            high=10000.0,
+        ),
+        *PROFILE_SPECS,
+    ]
+
+
+def _period_ns(rate_hz: float) -> int:
+    return max(1, round(_NS / rate_hz))
+
+
+class GyroSimNode(ConfiguredNode):
+    """Simulated CBERB gyroscope. Keyword arguments go to rclpy.node.Node."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("gyro_sim", _specs(), **kwargs)
+        cfg = self.config
+        self._profile: RateProfile = profile_from(cfg)
+        self._period = _period_ns(float(cfg["publish_rate"]))
+        self._sim = FmGyroSimulator(
+            self.op, self.noise, sample_rate_hz=_NS / self._period, seed=int(cfg["seed"])
+        )
+        self._imu = ImuTemplate(str(cfg["frame_id"]), str(cfg["sensitive_axis"]))
+        self._freq = Vector3Stamped()
+        self._freq.header.frame_id = str(cfg["frame_id"])
+        self._axis = str(cfg["sensitive_axis"])
+
+        self._command = 0.0
+        self._have_command = False
+        self._profile_t0: int | None = None
+        self._next_ns: int | None = None
+        self._last: Sample | None = None
+        self._counts = {"dropped": 0, "invalid": 0, "clamped": 0}
+        self._totals = {"dropped": 0, "invalid": 0, "clamped": 0, "published": 0, "resyncs": 0}
+
+        self._pub_freq = self.create_publisher(Vector3Stamped, "modal_frequencies", SENSOR_QOS)
+        self._pub_imu = self.create_publisher(Imu, "imu/data_raw", SENSOR_QOS)
+        self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._sub = self.create_subscription(
+            Vector3Stamped, "spin_rate_cmd", self._on_command, INPUT_QOS
+        )
+        self._timer = self.create_timer(self._period / _NS, self._tick)
+        self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
+        self._diag_name = f"{self.get_fully_qualified_name()}: CBERB FM gyroscope"
+        self._live = True
+
+    # Parameters ----------------------------------------------------------------------------
+    def _validate_extra(self, candidate: Mapping[str, Any], changed: set[str]) -> dict[str, Any]:
+        if changed & {s.name for s in PROFILE_SPECS}:
+            return {"profile": profile_from(candidate)}
+        return {}
+
+    def _apply(self, changed: set[str], derived: Mapping[str, Any]) -> None:
+        cfg = self.config
+        self._sim.retune(op=derived.get("op"), noise=derived.get("noise"))
+        if "publish_rate" in changed:
+            self._period = _period_ns(float(cfg["publish_rate"]))
+            self._sim.retune(sample_rate_hz=_NS / self._period)
+            self.destroy_timer(self._timer)
+            # The next sample keeps its time; only the spacing after it changes.
+            self._timer = self.create_timer(self._period / _NS, self._tick)
+        if "profile" in derived:
+            self._profile = derived["profile"]
+            if "profile" in changed:
+                self._have_command = False  # a new profile drives until the next command
+                self._profile_t0 = None
+        if changed & {"frame_id", "sensitive_axis"}:
+            self._axis = str(cfg["sensitive_axis"])
+            self._imu = ImuTemplate(str(cfg["frame_id"]), self._axis)
+            self._freq.header.frame_id = str(cfg["frame_id"])
+        summary = ", ".join(f"{n}={cfg[n]}" for n in sorted(changed))
+        self.get_logger().info(f"applied {summary}")
+
+    # Input ---------------------------------------------------------------------------------
+    def _on_command(self, msg: Vector3Stamped) -> None:
+        value = getattr(msg.vector, self._axis)
+        if not math.isfinite(value):
+            self._counts["dropped"] += 1
+            self._totals["dropped"] += 1
+            self.get_logger().warning(
+                f"dropped spin_rate_cmd with {self._axis}={value!r}; "
+                f"holding {self._command:g} rad/s",
+                throttle_duration_sec=_THROTTLE_S,
+            )
+            return
+        self._command = float(value)
+        self._have_command = True
+
+    def _rate_at(self, stamp_ns: int) -> float:
+        if self._have_command or self._profile.kind == "none":
+            return self._command
+        if self._profile_t0 is None or stamp_ns < self._profile_t0:
+            self._profile_t0 = stamp_ns
+        return self._profile.at((stamp_ns - self._profile_t0) / _NS)
+
+    # Output --------------------------------------------------------------------------------
+    def _tick(self) -> None:
+        now = self.get_clock().now().nanoseconds
+        nxt = self._next_ns
+        if nxt is None or now < nxt - self._period or now - nxt > _MAX_CATCH_UP_NS:
+            if nxt is not None:
+                self._totals["resyncs"] += 1
+            nxt = now
+        # Samples sit on a regular grid of the node clock; a late tick publishes the ones it
+        # owes (like an IMU driver draining its FIFO), so the record has no gaps.
+        while nxt <= now:
+            self._publish_sample(nxt)
+            nxt += self._period
+        self._next_ns = nxt
+
+    def _publish_sample(self, stamp_ns: int) -> None:
+        s = self._sim.step(self._rate_at(stamp_ns))
+        stamp = stamp_from_ns(stamp_ns)
+        f = self._freq
+        f.header.stamp = stamp
+        f.vector.x = s.lower_hz
+        f.vector.y = s.upper_hz
+        f.vector.z = float(s.whirl)
+        self._pub_freq.publish(f)
+        if s.valid:
+            self._pub_imu.publish(self._imu.fill(stamp, s.rate_estimate_rad_s, s.rate_variance))
+            self._totals["published"] += 1
+        else:
+            self._counts["invalid"] += 1
+            self._totals["invalid"] += 1
+            self.get_logger().warning(
+                f"no rate produces lower={s.lower_hz:.9g} Hz, upper={s.upper_hz:.9g} Hz; "
+                "imu/data_raw sample skipped",
+                throttle_duration_sec=_THROTTLE_S,
+            )
+        if s.clamped:
+            self._counts["clamped"] += 1
+            self._totals["clamped"] += 1
+            self.get_logger().warning(
+                f"command beyond the stable range clamped to {s.rate_rad_s:.6g} rad/s",
+                throttle_duration_sec=_THROTTLE_S,
+            )
+        self._last = s
+
+    def _publish_diagnostics(self) -> None:
+        s = self._last
+        rate = s.rate_rad_s if s is not None else self._command
+        if self._have_command or self._profile.kind == "none":
+            source = "spin_rate_cmd"
+        else:
+            source = f"profile {self._profile.kind}"
+        d = diagnose(
+            self.op,
+            rate,
+            noise=self.noise,
+            mode_match=bool(self.config["mode_match"]),
+            clamped=self._counts["clamped"] > 0,
+            dropped_commands=self._counts["dropped"],
+            invalid_estimates=self._counts["invalid"],
+            extra=[
+                ("rate_source", source),
+                ("command_rad_s", f"{self._command:.9g}"),
+                ("rate_estimate_rad_s", f"{s.rate_estimate_rad_s:.9g}" if s else "nan"),
+                ("sensitive_axis", self._axis),
+                ("frame_id", str(self.config["frame_id"])),
+                ("publish_rate_hz", f"{_NS / self._period:.9g}"),
+                ("samples_published", str(self._totals["published"])),
+                ("dropped_commands_total", str(self._totals["dropped"])),
+                ("invalid_estimates_total", str(self._totals["invalid"])),
+                ("clamped_samples_total", str(self._totals["clamped"])),
+                ("sample_clock_resyncs", str(self._totals["resyncs"])),
+            ],
+        )
+        for k in self._counts:
+            self._counts[k] = 0
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [to_status(d, self._diag_name)]
+        self._pub_diag.publish(msg)

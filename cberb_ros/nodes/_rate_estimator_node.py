@@ -1,0 +1,206 @@
+"""The rate_estimator node: spin rate from measured modal frequencies, as a sensor_msgs/Imu.
+
+Subscribes ``modal_frequencies`` (x lower Hz, y upper Hz, z whirl sign), publishes
+``rate_estimate`` with the same header. With ``follow_simulator`` it copies a running
+gyro_sim's live bias and noise parameters (start-up query, then ``/parameter_events``), so
+both invert at the same operating point. See docs/nodes.md.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Vector3Stamped
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterEvent, ParameterType
+from rcl_interfaces.srv import GetParameters
+from rclpy.client import Client
+from rclpy.clock import Clock, ClockType
+from rclpy.parameter import Parameter
+from rclpy.qos import qos_profile_parameter_events
+from rclpy.task import Future
+from sensor_msgs.msg import Imu
+
+from ..sensor.diagnostics import diagnose
+from ..sensor.estimation import RateEstimator
+from ._common import INPUT_QOS, SENSOR_QOS, ConfiguredNode, ImuTemplate, to_status
+from ._parameters import FOLLOWED_NAMES, ParamSpec, common_specs
+
+__all__ = ["RateEstimatorNode"]
+
+_THROTTLE_S = 5.0
+_SYNC_PERIOD_S = 0.5
+
+
+def _specs() -> list[ParamSpec]:
+    return [
+        *common_specs(),
+        ParamSpec(
+            "follow_simulator",
+            True,
+            "copy the running gyro_sim's live bias, noise and axis parameters",
+            read_only=True,
+        ),
+        ParamSpec(
+            "simulator_node",
+            "/gyro_sim",
+            "fully-qualified name of the gyro_sim node to follow",
+            read_only=True,
+        ),
+    ]
+
+
+class RateEstimatorNode(ConfiguredNode):
+    """Closed-form FM rate estimator. Keyword arguments go to rclpy.node.Node."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("rate_estimator", _specs(), **kwargs)
+        cfg = self.config
+        self._estimator = RateEstimator(self.op, self.noise)
+        self._imu = ImuTemplate(str(cfg["frame_id"]), str(cfg["sensitive_axis"]))
+        self._last_rate = 0.0
+        self._dropped = 0
+        self._dropped_total = 0
+        self._published = 0
+
+        self._pub = self.create_publisher(Imu, "rate_estimate", SENSOR_QOS)
+        self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._sub = self.create_subscription(
+            Vector3Stamped, "modal_frequencies", self._on_frequencies, INPUT_QOS
+        )
+        self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
+        self._diag_name = f"{self.get_fully_qualified_name()}: CBERB rate estimator"
+
+        self._sim_name = "/" + str(cfg["simulator_node"]).strip("/")
+        self._synced = False
+        self._event_seq = 0
+        self._sync_future: Future | None = None
+        if cfg["follow_simulator"]:
+            self._events = self.create_subscription(
+                ParameterEvent,
+                "/parameter_events",
+                self._on_parameter_event,
+                qos_profile_parameter_events,
+            )
+            service = f"{self._sim_name}/get_parameters"
+            self._client: Client = self.create_client(GetParameters, service)
+            # Steady clock: the query must run even while a simulated clock is paused.
+            self._sync_timer = self.create_timer(
+                _SYNC_PERIOD_S, self._sync, clock=Clock(clock_type=ClockType.STEADY_TIME)
+            )
+        self._live = True
+
+    # Parameters ----------------------------------------------------------------------------
+    def _apply(self, changed: set[str], derived: Mapping[str, Any]) -> None:
+        cfg = self.config
+        if "op" in derived or "noise" in derived:
+            self._estimator = RateEstimator(self.op, self.noise)
+        if changed & {"frame_id", "sensitive_axis"}:
+            self._imu = ImuTemplate(str(cfg["frame_id"]), str(cfg["sensitive_axis"]))
+        summary = ", ".join(f"{n}={cfg[n]}" for n in sorted(changed))
+        self.get_logger().info(f"applied {summary}")
+
+    def _follow(self, params: list[Parameter[Any]], source: str) -> None:
+        todo = [p for p in params if p.value != self.config.get(p.name)]
+        if not todo:
+            return
+        result = self.set_parameters_atomically(todo)
+        if not result.successful:
+            self.get_logger().error(
+                f"cannot follow {self._sim_name} ({source}): {result.reason}; keeping the "
+                "current operating point"
+            )
+
+    def _on_parameter_event(self, msg: ParameterEvent) -> None:
+        if msg.node != self._sim_name:
+            return
+        self._event_seq += 1
+        params = [
+            Parameter.from_parameter_msg(p)
+            for p in (*msg.new_parameters, *msg.changed_parameters)
+            if p.name in FOLLOWED_NAMES
+        ]
+        if params:
+            self._follow(params, "parameter event")
+
+    def _sync(self) -> None:
+        """Query the simulator's current values whenever it (re)appears."""
+        if not self._client.service_is_ready():
+            self._synced = False
+            return
+        if self._synced or self._sync_future is not None:
+            return
+        request = GetParameters.Request(names=list(FOLLOWED_NAMES))
+        seq = self._event_seq
+        future = self._client.call_async(request)
+        self._sync_future = future
+
+        def done(f: Future) -> None:
+            self._sync_future = None
+            if seq != self._event_seq:
+                return  # a newer event arrived meanwhile; ask again on the next tick
+            response = f.result()
+            if response is None:
+                return
+            params = [
+                Parameter.from_parameter_msg(ParameterMsg(name=n, value=v))
+                for n, v in zip(FOLLOWED_NAMES, response.values, strict=False)
+                if v.type != ParameterType.PARAMETER_NOT_SET
+            ]
+            self._follow(params, "start-up query")
+            self._synced = True
+
+        future.add_done_callback(done)
+
+    # Estimation ----------------------------------------------------------------------------
+    def _drop(self, text: str) -> None:
+        self._dropped += 1
+        self._dropped_total += 1
+        self.get_logger().warning(text, throttle_duration_sec=_THROTTLE_S)
+
+    def _on_frequencies(self, msg: Vector3Stamped) -> None:
+        lo, hi, z = msg.vector.x, msg.vector.y, msg.vector.z
+        if not (math.isfinite(lo) and math.isfinite(hi) and z in (-1.0, 0.0, 1.0)):
+            self._drop(
+                f"dropped modal_frequencies ({lo!r}, {hi!r}, whirl {z!r}): not a measurement"
+            )
+            return
+        rate, ok = self._estimator.estimate(np.array([lo]), np.array([hi]), int(z))
+        if not ok[0]:
+            self._drop(
+                f"dropped modal_frequencies lower={lo:.9g} Hz, upper={hi:.9g} Hz: no rate "
+                f"produces this pair at vdc_drive={self.op.vdc_drive:.6g} V, "
+                f"vdc_sense={self.op.vdc_sense:.6g} V"
+            )
+            return
+        var = float(self._estimator.variance_from_pair(lo, hi)[0])
+        self._last_rate = float(rate[0])
+        frame = msg.header.frame_id or str(self.config["frame_id"])
+        self._pub.publish(self._imu.fill(msg.header.stamp, self._last_rate, var, frame))
+        self._published += 1
+
+    def _publish_diagnostics(self) -> None:
+        following = self._sim_name if self.config["follow_simulator"] else "off"
+        d = diagnose(
+            self.op,
+            self._last_rate,
+            noise=self.noise,
+            mode_match=bool(self.config["mode_match"]),
+            invalid_estimates=self._dropped,
+            extra=[
+                ("following", following),
+                ("synced_with_simulator", str(self._synced).lower()),
+                ("estimates_published", str(self._published)),
+                ("dropped_total", str(self._dropped_total)),
+                ("sensitive_axis", str(self.config["sensitive_axis"])),
+            ],
+        )
+        self._dropped = 0
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [to_status(d, self._diag_name)]
+        self._pub_diag.publish(msg)

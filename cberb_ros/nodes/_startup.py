@@ -1,0 +1,44 @@
+"""Console-script start-up that stays clean when Ctrl-C or SIGTERM comes early.
+
+Importing the node pulls in rclpy, numpy and scipy, which takes about a second (several
+seconds on a loaded machine). Until rclpy installs its own handlers, a signal would print an
+import traceback or kill the process with the default SIGTERM action. So the console-script
+modules import nothing heavy: ``launch`` installs handlers first, then imports the node.
+Those handlers also stay in rclpy's chain, so a stop request is never lost.
+"""
+
+from __future__ import annotations
+
+import importlib
+import signal
+from types import FrameType
+
+__all__ = ["launch", "stop_requested"]
+
+_stop = False
+
+
+def _handler(signum: int, frame: FrameType | None) -> None:
+    global _stop
+    _stop = True
+    raise KeyboardInterrupt
+
+
+def stop_requested() -> bool:
+    """True once SIGINT or SIGTERM has arrived (even if its KeyboardInterrupt was swallowed)."""
+    return _stop
+
+
+def launch(module: str, factory: str, args: list[str] | None, prog: str) -> int:
+    """Run ``module.factory`` as a node: 0 on Ctrl-C / SIGTERM, 2 on a refused start-up value."""
+    signal.signal(signal.SIGINT, _handler)
+    signal.signal(signal.SIGTERM, _handler)
+    try:
+        node_module = importlib.import_module(module)
+        from ._common import run
+
+        if _stop:
+            return 0
+        return run(getattr(node_module, factory), args, prog)
+    except KeyboardInterrupt:
+        return 0

@@ -1,0 +1,296 @@
+"""`cberb record` and `cberb play` against live nodes started through their console scripts.
+
+Each test runs on its own ROS domain: the Makefile's ROS_DOMAIN_ID plus a fixed offset, so
+the node tests (which share the base domain) never see these processes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from rosbags.rosbag2 import Reader  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import Imu  # noqa: E402
+
+from cberb_ros.bags import BagReader, decode_imu, decode_vector3_stamped  # noqa: E402
+from cberb_ros.bags.config import GyroConfig  # noqa: E402
+from cberb_ros.bags.replay import replay_bag  # noqa: E402
+from cberb_ros.bags.simulate import resimulate_recording  # noqa: E402
+
+pytestmark = pytest.mark.ros
+
+DEADLINE_S = 30.0  # discovery between processes takes 2-3 s; allow for a loaded machine
+DOMAIN_OFFSET = 120
+BAGS = Path(__file__).resolve().parents[2] / "bags"
+PROGRESS = re.compile(r"written=(\d+) flushed=(\d+) topics=(\d+)/(\d+)")
+GYRO_ARGS = [
+    "-p",
+    "profile:=sine",
+    "-p",
+    "profile_amplitude:=2.0",
+    "-p",
+    "profile_period:=1.0",
+    "-p",
+    "publish_rate:=200.0",
+    "-p",
+    "seed:=11",
+]
+
+
+def _domain(k: int) -> int:
+    env = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    base = int(env) if env else 60
+    return (base + DOMAIN_OFFSET + k) % 230
+
+
+def _script(name: str) -> str:
+    found = shutil.which(name) or shutil.which(name, path=str(Path(sys.executable).parent))
+    assert found, f"console script {name} not installed"
+    return found
+
+
+def _env(domain: int) -> dict[str, str]:
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(domain)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+class Proc:
+    """A child process whose stderr lines are collected by a thread."""
+
+    def __init__(self, argv: list[str], domain: int, log: Path) -> None:
+        self.popen = subprocess.Popen(
+            argv, env=_env(domain), stdout=subprocess.PIPE, stderr=subprocess.PIPE
+        )
+        self.lines: list[str] = []
+        self.log = log
+        self._reader = threading.Thread(target=self._collect, args=(self.popen.stderr,))
+        self._reader.daemon = True
+        self._reader.start()
+
+    def _collect(self, stream: IO[bytes]) -> None:
+        for raw in stream:
+            self.lines.append(raw.decode(errors="replace").rstrip("\n"))
+
+    def progress(self) -> tuple[int, int, int] | None:
+        for line in reversed(self.lines):
+            m = PROGRESS.search(line)
+            if m:
+                return int(m[1]), int(m[2]), int(m[3])
+        return None
+
+    def wait_for(self, pred: Callable[[], bool], what: str) -> None:
+        deadline = time.monotonic() + DEADLINE_S
+        while time.monotonic() < deadline:
+            if pred():
+                return
+            assert self.popen.poll() is None, f"exited early: {self.lines[-5:]}"
+            time.sleep(0.05)
+        pytest.fail(f"{what} within {DEADLINE_S} s; last lines: {self.lines[-5:]}")
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 20.0) -> tuple[int, str]:
+        if self.popen.poll() is None:
+            self.popen.send_signal(sig)
+        try:
+            out, _ = self.popen.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.popen.kill()
+            out, _ = self.popen.communicate()
+        self._reader.join(timeout=2.0)
+        self.log.write_text("\n".join(self.lines))
+        return self.popen.returncode, out.decode(errors="replace")
+
+
+@pytest.fixture(scope="module")
+def live_gyro(tmp_path_factory: pytest.TempPathFactory) -> Iterator[int]:
+    """gyro_sim (sine profile) and a following rate_estimator on a private domain."""
+    domain = _domain(0)
+    logs = tmp_path_factory.mktemp("nodes")
+    procs = [
+        Proc([_script("gyro_sim"), "--ros-args", *GYRO_ARGS], domain, logs / "gyro_sim.log"),
+        Proc([_script("rate_estimator")], domain, logs / "rate_estimator.log"),
+    ]
+    try:
+        yield domain
+    finally:
+        for p in procs:
+            p.stop()
+
+
+def _recorded_enough(rec: Proc, messages: int) -> Callable[[], bool]:
+    def pred() -> bool:
+        prog = rec.progress()
+        return prog is not None and prog[2] >= 4 and prog[0] >= messages
+
+    return pred
+
+
+def _check_replay_and_resimulation(bag: Path) -> None:
+    result = replay_bag(bag)
+    agree = result.metrics["offline_vs_online"]
+    for topic in ("/rate_estimate", "/imu/data_raw"):
+        assert agree[topic]["matched"] > 50
+        assert agree[topic]["max_abs_diff_rad_s"] == 0.0, "same code path, same numbers"
+    assert result.metrics["errors"]["offline"]["rms_rad_s"] < 0.05
+    with BagReader(bag) as reader:
+        config = GyroConfig.from_custom_data(reader.read_custom_data())
+        raw = reader.read_messages(["/modal_frequencies"])["/modal_frequencies"]
+    freqs = decode_vector3_stamped(raw.payloads)
+    index, stream = resimulate_recording(config, freqs.stamp_ns, freqs.xyz[:, 0])
+    np.testing.assert_array_equal(stream.lower_hz[index], freqs.xyz[:, 0])
+    np.testing.assert_array_equal(stream.upper_hz[index], freqs.xyz[:, 1])
+    np.testing.assert_array_equal(stream.whirl[index], freqs.xyz[:, 2])
+
+
+def test_record_then_ctrl_c_gives_a_clean_bag(live_gyro: int, tmp_path: Path) -> None:
+    bag = tmp_path / "rec"
+    rec = Proc([_script("cberb"), "record", str(bag), "--json"], live_gyro, tmp_path / "r.log")
+    rec.wait_for(_recorded_enough(rec, 400), "4 topics and 400 messages recorded")
+    code, out = rec.stop(signal.SIGINT)
+    assert code == 0, rec.lines[-5:]
+    result = json.loads(out)
+    assert result["stopped_by"] == "SIGINT"
+    assert result["operating_point_from"] == "parameters of /gyro_sim"
+    assert set(result["messages"]) >= {
+        "/modal_frequencies",
+        "/imu/data_raw",
+        "/rate_estimate",
+        "/diagnostics",
+    }
+    assert result["missing_topics"] == ["/spin_rate_cmd"]  # a profile-driven gyro_sim
+    with BagReader(bag) as reader:
+        assert not reader.truncated
+        counts = {t: i.message_count for t, i in reader.topics.items()}
+        qos = reader.topics["/modal_frequencies"].offered_qos_profiles
+        config = GyroConfig.from_custom_data(reader.read_custom_data())
+    assert counts == result["messages"]
+    assert qos and qos[0].reliability == "reliable"
+    assert (config.seed, config.profile.kind, config.publish_rate) == (11, "sine", 200.0)
+    with Reader(bag) as reader:  # rosbags agrees: metadata.yaml and summary are final
+        assert reader.message_count == result["message_count"]
+    _check_replay_and_resimulation(bag)
+
+
+def test_sigkill_then_bag_repair_recovers_what_was_flushed(live_gyro: int, tmp_path: Path) -> None:
+    bag = tmp_path / "killed"
+    rec = Proc([_script("cberb"), "record", str(bag)], live_gyro, tmp_path / "k.log")
+    rec.wait_for(_recorded_enough(rec, 500), "4 topics and 500 messages recorded")
+    written, flushed, _ = rec.progress() or (0, 0, 0)
+    code, _ = rec.stop(signal.SIGKILL)
+    assert code == -signal.SIGKILL
+    written, flushed, _ = rec.progress() or (written, flushed, 0)
+    assert flushed == written, "the recorder flushes before it reports"
+    repair = subprocess.run(
+        [_script("cberb"), "bag-repair", str(bag), "--json"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert repair.returncode == 0, repair.stderr
+    report = json.loads(repair.stdout)
+    assert report["was_damaged"]
+    assert report["message_count"] >= 0.99 * written, (report["message_count"], written)
+    with BagReader(bag) as reader:
+        assert not reader.truncated
+        assert reader.read_custom_data()["cberb_ros.source"] == "record"
+    _check_replay_and_resimulation(bag)
+
+
+def _probe(domain: int) -> tuple[Any, Node, SingleThreadedExecutor]:
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    node = Node("bag_play_probe", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    return ctx, node, ex
+
+
+def test_play_into_a_live_rate_estimator(tmp_path: Path) -> None:
+    """The mismatched bag: rate_estimator follows the player's (bag's) operating point."""
+    domain = _domain(1)
+    bag = BAGS / "step_mismatched"
+    recorded = decode_imu(
+        BagReader(bag).read_messages(["/rate_estimate"])["/rate_estimate"].payloads
+    )
+    expected = dict(
+        zip(recorded.stamp_ns.tolist(), recorded.angular_velocity_rad_s[:, 0].tolist(), strict=True)
+    )
+    log_times = (
+        BagReader(bag).read_messages(["/modal_frequencies"])["/modal_frequencies"].log_time_ns
+    )
+    est = Proc(
+        [_script("rate_estimator"), "--ros-args", "-p", "simulator_node:=/cberb_player"],
+        domain,
+        tmp_path / "est.log",
+    )
+    ctx, node, ex = _probe(domain)
+    exact: list[int] = []
+    clocks: list[int] = []
+
+    def on_estimate(msg: Imu) -> None:
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if expected.get(stamp) == msg.angular_velocity.x:
+            exact.append(stamp)
+
+    def on_clock(msg: Clock) -> None:
+        clocks.append(msg.clock.sec * 1_000_000_000 + msg.clock.nanosec)
+
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
+    node.create_subscription(Imu, "/rate_estimate", on_estimate, qos)
+    node.create_subscription(Clock, "/clock", on_clock, qos)
+    player = Proc(
+        [
+            _script("cberb"),
+            "play",
+            str(bag),
+            "--topics",
+            "/modal_frequencies",
+            "--loop",
+            "--rate",
+            "2",
+            "--json",
+        ],
+        domain,
+        tmp_path / "play.log",
+    )
+    try:
+        deadline = time.monotonic() + DEADLINE_S
+        while time.monotonic() < deadline and (len(exact) < 100 or len(clocks) < 10):
+            ex.spin_once(timeout_sec=0.05)
+            assert player.popen.poll() is None, player.lines[-5:]
+        assert len(exact) >= 100, (
+            f"{len(exact)} estimates equal to the recorded ones, {len(clocks)} clocks; "
+            f"player: {player.lines[-3:]}; rate_estimator: {est.lines[-3:]}"
+        )
+        assert len(clocks) >= 10 and all(log_times[0] <= c <= log_times[-1] for c in clocks)
+    finally:
+        code, out = player.stop(signal.SIGINT)
+        est.stop()
+        ex.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        ctx.try_shutdown()
+    assert code == 0, player.lines[-5:]
+    result = json.loads(out)
+    assert result["stopped_by"] == "SIGINT" and result["parameters_declared"]
+    assert result["published"]["/modal_frequencies"] >= 100

@@ -1,0 +1,485 @@
+"""gyro_sim and rate_estimator as real rclpy nodes in a private context, over DDS.
+
+Each test builds its own context on this run's ROS domain and puts its nodes in a fresh
+namespace, so tests never hear one another (or a concurrent run) even on a shared domain.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import os
+import time
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
+from geometry_msgs.msg import Vector3Stamped  # noqa: E402
+from rcl_interfaces.msg import SetParametersResult  # noqa: E402
+from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import Imu  # noqa: E402
+
+from cberb_ros.model import coupled_frequencies, mode_matched_point, split_slope_hz_per_rad_s  # noqa: E402
+from cberb_ros.nodes.errors import StartupError  # noqa: E402
+from cberb_ros.nodes.gyro_sim import GyroSimNode  # noqa: E402
+from cberb_ros.nodes.rate_estimator import RateEstimatorNode  # noqa: E402
+
+pytestmark = pytest.mark.ros
+
+
+def _domain() -> int:
+    env = os.environ.get("ROS_DOMAIN_ID", "")
+    # Outside `make test`: a domain from the PID, above the Makefile's 1..100.
+    return int(env) if env.strip() else 101 + os.getpid() % 100
+
+
+DOMAIN = _domain()
+_serial = itertools.count()
+RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def _stamp_ns(msg: Any) -> int:
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+class Ros:
+    """Private context, one executor, a probe node and the nodes under test."""
+
+    def __init__(self) -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=DOMAIN)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.ns = f"/cberb_test_{os.getpid()}_{next(_serial)}"
+        self.nodes: list[Node] = []
+        self.probe = self.add(Node("probe", namespace=self.ns, context=self.context))
+        self._cmd_pub = self.probe.create_publisher(Vector3Stamped, "spin_rate_cmd", 10)
+        self._cmd: Vector3Stamped | None = None
+        self.probe.create_timer(0.05, self._republish)
+
+    def add(self, node: Node) -> Any:
+        self.executor.add_node(node)
+        self.nodes.append(node)
+        return node
+
+    def _kwargs(self, params: dict[str, Any]) -> dict[str, Any]:
+        return {
+            "context": self.context,
+            "namespace": self.ns,
+            "parameter_overrides": [Parameter(k, value=v) for k, v in params.items()],
+            # The simulated clock stays private to this test.
+            "cli_args": ["--ros-args", "-r", f"/clock:={self.ns}/clock"],
+        }
+
+    def gyro_sim(self, **params: Any) -> GyroSimNode:
+        return self.add(GyroSimNode(**self._kwargs(params)))
+
+    def rate_estimator(self, **params: Any) -> RateEstimatorNode:
+        params.setdefault("simulator_node", f"{self.ns}/gyro_sim")
+        return self.add(RateEstimatorNode(**self._kwargs(params)))
+
+    def collect(self, msg_type: Any, topic: str, qos: Any = RELIABLE) -> list[Any]:
+        out: list[Any] = []
+        self.probe.create_subscription(msg_type, topic, out.append, qos)
+        return out
+
+    def command(self, x: float = 0.0, y: float = 0.0, z: float = 0.0) -> None:
+        """Publish this command now and every 50 ms from now on."""
+        msg = Vector3Stamped()
+        msg.vector.x, msg.vector.y, msg.vector.z = x, y, z
+        self._cmd = msg
+        self._republish()
+
+    def _republish(self) -> None:
+        if self._cmd is not None:
+            self._cmd_pub.publish(self._cmd)
+
+    def spin_until(self, predicate: Callable[[], bool], timeout: float = 10.0) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            self.executor.spin_once(timeout_sec=0.01)
+        return predicate()
+
+    def spin_for(self, seconds: float) -> None:
+        self.spin_until(lambda: False, seconds)
+
+    def call(self, srv_type: Any, name: str, request: Any, timeout: float = 10.0) -> Any:
+        client = self.probe.create_client(srv_type, name)
+        assert self.spin_until(client.service_is_ready, timeout), f"{name} not available"
+        future = client.call_async(request)
+        assert self.spin_until(future.done, timeout), f"{name} did not answer"
+        self.probe.destroy_client(client)
+        return future.result()
+
+    def set_params(self, node: str, **params: Any) -> list[SetParametersResult]:
+        req = SetParameters.Request(
+            parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in params.items()]
+        )
+        return list(self.call(SetParameters, f"{node}/set_parameters", req).results)
+
+    def set_params_atomically(self, node: str, **params: Any) -> SetParametersResult:
+        req = SetParametersAtomically.Request(
+            parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in params.items()]
+        )
+        return self.call(SetParametersAtomically, f"{node}/set_parameters_atomically", req).result
+
+    def get_params(self, node: str, *names: str) -> list[Any]:
+        req = GetParameters.Request(names=list(names))
+        values = self.call(GetParameters, f"{node}/get_parameters", req).values
+        return [
+            Parameter.from_parameter_msg(_msg(n, v)).value
+            for n, v in zip(names, values, strict=True)
+        ]
+
+    def close(self) -> None:
+        self.executor.shutdown(timeout_sec=1.0)
+        for node in self.nodes:
+            node.destroy_node()
+        self.context.try_shutdown()
+
+
+def _msg(name: str, value: Any) -> Any:
+    from rcl_interfaces.msg import Parameter as ParameterMsg
+
+    return ParameterMsg(name=name, value=value)
+
+
+@pytest.fixture
+def ros() -> Iterator[Ros]:
+    r = Ros()
+    try:
+        yield r
+    finally:
+        r.close()
+
+
+def _status(msgs: list[DiagnosticArray], name: str) -> DiagnosticStatus | None:
+    for m in reversed(msgs):
+        for s in m.status:
+            if s.name.startswith(name):
+                return s
+    return None
+
+
+def _settled(msgs: list[Any], value: float, rtol: float, n: int = 5) -> bool:
+    """The last n messages all carry ``value`` on x within rtol."""
+    tail = msgs[-n:]
+    return len(tail) == n and all(
+        abs(m.angular_velocity.x - value) <= rtol * abs(value) for m in tail
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+def test_matched_noise_free_round_trip(ros: Ros) -> None:
+    ros.gyro_sim(noise=False, publish_rate=200.0)
+    ros.rate_estimator()
+    imu = ros.collect(Imu, "imu/data_raw")
+    est = ros.collect(Imu, "rate_estimate")
+    freq = ros.collect(Vector3Stamped, "modal_frequencies")
+    ros.command(x=2.0)
+    assert ros.spin_until(lambda: _settled(imu, 2.0, 0.01) and _settled(est, 2.0, 0.01))
+    i0, e0, f0 = len(imu), len(est), len(freq)
+    ros.spin_for(0.3)
+    for m in imu[i0:] + est[e0:]:
+        assert m.angular_velocity.x == pytest.approx(2.0, rel=0.01)
+    split = [m.vector.y - m.vector.x for m in freq[f0:]]
+    assert np.allclose(np.array(split) / 2.0, 0.313, atol=0.002)
+    assert all(m.vector.z == 1.0 for m in freq[f0:])
+    # rate_estimate carries the stamp of the frequencies it came from.
+    freq_stamps = {_stamp_ns(m) for m in freq}
+    assert all(_stamp_ns(m) in freq_stamps for m in est[e0:])
+
+    # REP 145 conventions: orientation and acceleration not provided, unmeasured axes huge.
+    m = imu[-1]
+    assert m.header.frame_id == "imu_link"
+    assert m.orientation_covariance[0] == -1.0 and m.linear_acceleration_covariance[0] == -1.0
+    assert m.angular_velocity.y == 0.0 and m.angular_velocity.z == 0.0
+    assert m.angular_velocity_covariance[4] >= 1e6 and m.angular_velocity_covariance[8] >= 1e6
+    assert 0.0 < m.angular_velocity_covariance[0] < 1e-6
+
+    ros.command(x=-2.0)
+    assert ros.spin_until(lambda: _settled(imu, -2.0, 0.01) and _settled(est, -2.0, 0.01))
+    assert freq[-1].vector.z == -1.0
+
+
+def test_noise_std_matches_published_covariance(ros: Ros) -> None:
+    """10 s of simulated time, driven through /clock (use_sim_time), at 200 Hz."""
+    white = 1e-3
+    ros.gyro_sim(
+        use_sim_time=True,
+        noise=True,
+        white_noise_hz_per_sqrt_hz=white,
+        tracker_bandwidth_hz=50.0,
+        profile="constant",
+        profile_amplitude=2.0,
+        publish_rate=200.0,
+        seed=5,
+    )
+    ros.rate_estimator(white_noise_hz_per_sqrt_hz=white)
+    imu = ros.collect(Imu, "imu/data_raw")
+    est = ros.collect(Imu, "rate_estimate")
+    clock = ros.probe.create_publisher(Clock, "clock", 10)
+    t_ns = 1_000_000_000
+    end_ns = 12_000_000_000
+    while t_ns <= end_ns:
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(t_ns, 1_000_000_000)
+        clock.publish(msg)
+        target = t_ns - 10_000_000
+        ok = ros.spin_until(lambda t=target: bool(imu) and _stamp_ns(imu[-1]) >= t, 3.0)
+        assert ok, f"no sample at simulated t={t_ns / 1e9:.2f} s"
+        t_ns += 50_000_000
+    ros.spin_until(lambda: len(est) >= len(imu), 2.0)
+
+    def window(msgs: list[Imu]) -> list[Imu]:
+        return [m for m in msgs if 1.5e9 <= _stamp_ns(m) < 11.5e9]
+
+    wi, we = window(imu), window(est)
+    assert len(wi) >= 1990 and len(we) >= 1990  # 10 s at 200 Hz, no gaps
+    for msgs in (wi, we):
+        assert (np.diff([_stamp_ns(m) for m in msgs]) == 5_000_000).all()
+    std_i = float(np.std([m.angular_velocity.x for m in wi]))
+    std_e = float(np.std([m.angular_velocity.x for m in we]))
+    cov_i = float(np.mean([m.angular_velocity_covariance[0] for m in wi]))
+    cov_e = float(np.mean([m.angular_velocity_covariance[0] for m in we]))
+    op = mode_matched_point(vdc_sense=5.0)
+    sigma_f = white * math.sqrt(math.pi * 50.0 / 2.0)
+    predicted = math.sqrt(2.0) * sigma_f / float(split_slope_hz_per_rad_s(op, 2.0))
+    print(
+        f"std imu {std_i:.5g} est {std_e:.5g}; published {math.sqrt(cov_i):.5g} "
+        f"{math.sqrt(cov_e):.5g}; predicted {predicted:.5g} rad/s"
+    )
+    assert std_i == pytest.approx(math.sqrt(cov_i), rel=0.2)
+    assert std_e == pytest.approx(math.sqrt(cov_e), rel=0.2)
+    assert math.sqrt(cov_i) == pytest.approx(predicted, rel=0.2)
+    assert np.mean([m.angular_velocity.x for m in wi]) == pytest.approx(2.0, abs=0.01)
+
+
+def test_pull_in_bias_refused_through_service(ros: Ros) -> None:
+    ros.gyro_sim(noise=False)
+    imu = ros.collect(Imu, "imu/data_raw")
+    node = f"{ros.ns}/gyro_sim"
+    assert ros.spin_until(lambda: len(imu) > 0)
+    for name, value, words in (
+        ("vdc_sense", 40.0, "pull-in"),
+        ("vdc_sense", 34.31, "pull-in"),
+        ("vdc_sense", math.nan, "not finite"),
+        ("vdc_sense", -1.0, "negative"),
+        ("vdc_sense", "high", "type"),
+    ):
+        (result,) = ros.set_params(node, **{name: value})
+        assert not result.successful, (name, value)
+        assert words in result.reason, result.reason
+    r = ros.set_params_atomically(node, mode_match=False, vdc_drive=35.0)
+    assert not r.successful and "pull-in" in r.reason
+    # Under mode_match, vdc_drive alone would be ignored: refused, with the reason.
+    (r,) = ros.set_params(node, vdc_drive=3.0)
+    assert not r.successful and "mode_match" in r.reason
+    # Read-only device override.
+    (r,) = ros.set_params(node, youngs_modulus=169e9)
+    assert not r.successful and "read-only" in r.reason
+    assert ros.get_params(node, "vdc_sense", "vdc_drive", "youngs_modulus") == [5.0, 10.0, 160e9]
+    n = len(imu)
+    assert ros.spin_until(lambda: len(imu) > n + 20), "node stopped publishing"
+
+
+def test_integer_and_double_values(ros: Ros) -> None:
+    ros.gyro_sim(noise=False, publish_rate=400, vdc_sense=6, youngs_modulus=169_000_000_000)
+    freq = ros.collect(Vector3Stamped, "modal_frequencies")
+    node = f"{ros.ns}/gyro_sim"
+    assert ros.spin_until(lambda: len(freq) > 5)
+    assert ros.get_params(node, "publish_rate", "vdc_sense") == [400, 6]
+
+    def spacing() -> int:
+        # Samples published before the change may still be in flight: look at the latest.
+        n = len(freq)
+        ros.spin_until(lambda: len(freq) > n + 20)
+        return int(np.median(np.diff([_stamp_ns(m) for m in freq[-10:]])))
+
+    assert spacing() == 2_500_000
+    for value, period in ((100, 10_000_000), (250.0, 4_000_000)):
+        (r,) = ros.set_params(node, publish_rate=value)
+        assert r.successful, r.reason
+        assert spacing() == period
+    (r,) = ros.set_params(node, vdc_sense=7)
+    assert r.successful, r.reason
+    (r,) = ros.set_params(node, vdc_sense=7.5)
+    assert r.successful, r.reason
+    (r,) = ros.set_params(node, publish_rate=0)
+    assert not r.successful and "publish_rate" in r.reason
+
+
+def test_startup_refusal_raises(ros: Ros) -> None:
+    with pytest.raises(StartupError, match="pull-in"):
+        GyroSimNode(**ros._kwargs({"vdc_sense": 40.0}))
+    with pytest.raises(StartupError, match="mode_match"):
+        RateEstimatorNode(**ros._kwargs({"vdc_drive": 3.0}))
+    # A soft device lowers pull-in: the bias is judged against the overridden device.
+    with pytest.raises(StartupError, match="pull-in"):
+        GyroSimNode(**ros._kwargs({"youngs_modulus": 1e9}))
+    ros.gyro_sim(youngs_modulus=1e9, vdc_sense=1.0)
+
+
+def test_nan_command_dropped_and_clamped_command_flagged(ros: Ros) -> None:
+    ros.gyro_sim(noise=False)
+    ros.rate_estimator()
+    imu = ros.collect(Imu, "imu/data_raw")
+    est = ros.collect(Imu, "rate_estimate")
+    freq = ros.collect(Vector3Stamped, "modal_frequencies")
+    diag = ros.collect(DiagnosticArray, "/diagnostics")
+    name = f"{ros.ns}/gyro_sim:"
+    ros.command(x=2.0)
+    assert ros.spin_until(lambda: _settled(imu, 2.0, 0.01) and _settled(est, 2.0, 0.01))
+    i0 = len(imu)
+    for bad in (math.nan, math.inf, -math.inf):
+        ros.command(x=bad)
+        ros.spin_for(0.15)
+    # NaN on an unmeasured axis is not the sensor's business.
+    ros.command(x=2.0, y=math.nan)
+    ros.spin_for(0.15)
+    assert all(m.angular_velocity.x == pytest.approx(2.0, rel=0.01) for m in imu[i0:])
+
+    def dropped() -> bool:
+        s = _status(diag, name)
+        return (
+            s is not None
+            and int(dict((k.key, k.value) for k in s.values)["dropped_commands_total"]) >= 3
+        )
+
+    assert ros.spin_until(dropped, 5.0)
+
+    ros.command(x=1e6)
+
+    def clamped() -> bool:
+        s = _status(diag, name)
+        return s is not None and s.level == DiagnosticStatus.ERROR and "clamped" in s.message
+
+    assert ros.spin_until(clamped, 5.0)
+    for m in imu[-20:] + est[-20:]:
+        assert math.isfinite(m.angular_velocity.x) and 9e4 < m.angular_velocity.x < 9.5e4
+    assert all(math.isfinite(m.vector.x) and math.isfinite(m.vector.y) for m in freq[-20:])
+
+
+@pytest.mark.parametrize("topic", ["imu/data_raw", "modal_frequencies", "rate_estimate"])
+def test_sensor_data_and_reliable_subscribers_both_receive(ros: Ros, topic: str) -> None:
+    ros.gyro_sim(noise=False)
+    ros.rate_estimator()
+    msg_type = Vector3Stamped if topic == "modal_frequencies" else Imu
+    best_effort = ros.collect(msg_type, topic, qos_profile_sensor_data)
+    reliable = ros.collect(msg_type, topic, 10)
+    assert ros.spin_until(lambda: len(best_effort) >= 10 and len(reliable) >= 10)
+
+
+def test_estimator_follows_simulator(ros: Ros) -> None:
+    # Started apart on purpose: the estimator must take the simulator's values on its own.
+    ros.gyro_sim(noise=False, vdc_sense=8.0)
+    estimator = ros.rate_estimator()
+    imu = ros.collect(Imu, "imu/data_raw")
+    est = ros.collect(Imu, "rate_estimate")
+    freq = ros.collect(Vector3Stamped, "modal_frequencies")
+    diag = ros.collect(DiagnosticArray, "/diagnostics")
+    ros.command(x=2.0)
+    assert ros.spin_until(lambda: estimator.get_parameter("vdc_sense").value == 8.0)
+    assert ros.spin_until(lambda: _settled(imu, 2.0, 0.01) and _settled(est, 2.0, 0.01))
+
+    # A live change through the service, followed via /parameter_events.
+    node = f"{ros.ns}/gyro_sim"
+    f0 = len(freq)
+    (r,) = ros.set_params(node, vdc_sense=3)
+    assert r.successful, r.reason
+    assert ros.spin_until(lambda: estimator.get_parameter("vdc_sense").value == 3)
+    e0 = len(est)
+    assert ros.spin_until(lambda: len(est) > e0 + 10)
+    assert all(m.angular_velocity.x == pytest.approx(2.0, rel=0.01) for m in est[e0:])
+    stamps = np.diff([_stamp_ns(m) for m in freq[f0:]])
+    assert (stamps == 5_000_000).all(), "gap in modal_frequencies across the bias change"
+
+    # The paper's unbiased point: mismatched, near-zero sensitivity, reported as such.
+    r = ros.set_params_atomically(node, mode_match=False, vdc_drive=0.0, vdc_sense=0.0)
+    assert r.successful, r.reason
+    assert ros.spin_until(
+        lambda: (
+            estimator.get_parameter("mode_match").value is False
+            and estimator.get_parameter("vdc_drive").value == 0.0
+            and estimator.get_parameter("vdc_sense").value == 0.0
+        )
+    )
+    e0 = len(est)
+    assert ros.spin_until(lambda: len(est) > e0 + 10)
+    assert all(m.angular_velocity.x == pytest.approx(2.0, rel=0.01) for m in est[e0 + 5 :])
+
+    def mismatched() -> bool:
+        s = _status(diag, f"{node}:")
+        return (
+            s is not None
+            and s.level == DiagnosticStatus.WARN
+            and dict((k.key, k.value) for k in s.values)["regime"] == "mismatched-quadratic"
+        )
+
+    assert ros.spin_until(mismatched, 5.0)
+    values = dict((k.key, k.value) for k in _status(diag, f"{node}:").values)  # type: ignore[union-attr]
+    assert float(values["sensitivity_hz_per_rad_s"]) < 1e-2
+    zero = coupled_frequencies(mode_matched_point(vdc_sense=5.0), 0.0)
+    assert float(values["zero_rate_split_hz"]) > 1e3 * float(zero.split_hz)
+
+
+def test_estimator_drops_impossible_frequencies(ros: Ros) -> None:
+    ros.rate_estimator(follow_simulator=False, noise=False)
+    est = ros.collect(Imu, "rate_estimate")
+    pub = ros.probe.create_publisher(Vector3Stamped, "modal_frequencies", 10)
+    assert ros.spin_until(lambda: pub.get_subscription_count() > 0)
+    op = mode_matched_point(vdc_sense=5.0)
+    good = coupled_frequencies(op, 1.5)
+    pairs = [
+        (1000.0, 1001.0, 1.0),  # a split, but a sum this device never has
+        (float(good.upper_hz), float(good.lower_hz), 1.0),  # upper below lower
+        (math.nan, 14843.0, 1.0),
+        (float(good.lower_hz), float(good.upper_hz), 0.5),  # not a whirl sign
+        (float(good.lower_hz), float(good.upper_hz), -1.0),  # the good one, last
+    ]
+    for k, (lo, hi, z) in enumerate(pairs):
+        msg = Vector3Stamped()
+        msg.header.stamp.sec = 100 + k
+        msg.header.frame_id = "gyro_frame"
+        msg.vector.x, msg.vector.y, msg.vector.z = lo, hi, z
+        pub.publish(msg)
+    assert ros.spin_until(lambda: len(est) >= 1)
+    ros.spin_for(0.2)
+    assert len(est) == 1
+    m = est[0]
+    assert m.header.stamp.sec == 104 and m.header.frame_id == "gyro_frame"
+    assert m.angular_velocity.x == pytest.approx(-1.5, rel=1e-6)
+
+
+def test_profile_runs_without_command_on_chosen_axis(ros: Ros) -> None:
+    ros.gyro_sim(
+        noise=False,
+        profile="sine",
+        profile_amplitude=1.0,
+        profile_period=0.5,
+        sensitive_axis="y",
+        frame_id="gyro",
+    )
+    imu = ros.collect(Imu, "imu/data_raw")
+    assert ros.spin_until(lambda: len(imu) > 120)
+    ys = np.array([m.angular_velocity.y for m in imu])
+    assert ys.max() > 0.9 and ys.min() < -0.9
+    assert all(m.angular_velocity.x == 0.0 and m.header.frame_id == "gyro" for m in imu)
+    assert imu[-1].angular_velocity_covariance[0] >= 1e6
+    assert imu[-1].angular_velocity_covariance[4] < 1e-6
+    # A command takes over from the profile.
+    ros.command(y=0.25)
+    assert ros.spin_until(
+        lambda: all(m.angular_velocity.y == pytest.approx(0.25, rel=1e-6) for m in imu[-5:])
+    )
