@@ -23,6 +23,7 @@ bare; command-to-output latency p99 <= one publish period + 0.5 ms.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import platform
@@ -619,6 +620,26 @@ def tick_costs(n: int = 20000) -> dict[str, float]:
 # --------------------------------------------------------------------------------------
 
 
+def _source_hashes() -> dict[str, str]:
+    """Which version of the nodes was measured (they change while the bench is developed)."""
+    import hashlib
+
+    import cberb_ros
+
+    root = os.path.dirname(cberb_ros.__file__)
+    out = {}
+    for rel in (
+        "nodes/gyro_sim.py",
+        "nodes/rate_estimator.py",
+        "nodes/_common.py",
+        "sensor/measurement.py",
+        "sensor/estimation.py",
+    ):
+        with contextlib.suppress(OSError), open(os.path.join(root, rel), "rb") as f:
+            out[rel] = hashlib.sha256(f.read()).hexdigest()[:12]
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=10.0, help="window per case, s")
@@ -696,7 +717,12 @@ def main(argv: list[str] | None = None) -> int:
         return not only or any(c.name.startswith(p) for p in only)
 
     with M.terminate_on_signal(children):
-        survey = [] if args.no_survey else [run(c) for c in survey_cases() if wanted(c)]
+        survey = [
+            run(c)
+            for _ in range(0 if args.no_survey else args.repeat)
+            for c in survey_cases()
+            if wanted(c)
+        ]
         baseline = args.executor if args.executor != "auto" else pick_executor(survey)
         print(f"baseline executor: {baseline}", file=sys.stderr)
         for _ in range(args.repeat):
@@ -719,6 +745,7 @@ def main(argv: list[str] | None = None) -> int:
                 "python": platform.python_version(),
                 "note": "shared machine; other jobs may have been running",
             },
+            "node_sources_sha256": _source_hashes(),
             "results": results,
             "summary": summary,
         }

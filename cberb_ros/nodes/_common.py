@@ -31,7 +31,7 @@ from ._parameters import (
     noise_from,
     operating_point_from,
 )
-from ._startup import stop_requested
+from ._startup import quiet, stop_requested
 from .errors import StartupError
 
 __all__ = [
@@ -201,6 +201,7 @@ def run(factory: Callable[[], Node], args: list[str] | None, prog: str) -> int:
     except Exception as exc:  # a malformed --ros-args: rclpy's own error, on one line
         print(f"{prog}: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
+    quiet()
     node: Node | None = None
     try:
         try:
@@ -208,6 +209,10 @@ def run(factory: Callable[[], Node], args: list[str] | None, prog: str) -> int:
         except CberbError as exc:
             print(f"{prog}: error: {' '.join(str(exc).split())}", file=sys.stderr)
             return 2
+        except _RCLError:
+            if stop_requested() or not rclpy.ok():
+                return 0  # stopped while starting
+            raise
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         try:
@@ -216,7 +221,7 @@ def run(factory: Callable[[], Node], args: list[str] | None, prog: str) -> int:
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         except _RCLError:
-            # SIGTERM shuts the context down under a running callback, whose next publish
+            # A signal shuts the context down under a running callback, whose next publish
             # then fails: that is the shutdown, not an error. Anything else is.
             if rclpy.ok(context=node.context):
                 raise

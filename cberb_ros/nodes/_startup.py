@@ -4,7 +4,9 @@ Importing the node pulls in rclpy, numpy and scipy, which takes about a second (
 seconds on a loaded machine). Until rclpy installs its own handlers, a signal would print an
 import traceback or kill the process with the default SIGTERM action. So the console-script
 modules import nothing heavy: ``launch`` installs handlers first, then imports the node.
-Those handlers also stay in rclpy's chain, so a stop request is never lost.
+Once rclpy is initialised (``quiet``), the handlers stay in rclpy's chain but only
+record the request: rclpy shuts the context down and the executor returns. Raising
+KeyboardInterrupt at that stage could land inside rclpy's C++ callbacks.
 """
 
 from __future__ import annotations
@@ -13,15 +15,23 @@ import importlib
 import signal
 from types import FrameType
 
-__all__ = ["launch", "stop_requested"]
+__all__ = ["launch", "quiet", "stop_requested"]
 
 _stop = False
+_raise = True
 
 
 def _handler(signum: int, frame: FrameType | None) -> None:
     global _stop
     _stop = True
-    raise KeyboardInterrupt
+    if _raise:
+        raise KeyboardInterrupt
+
+
+def quiet() -> None:
+    """From now on a signal only records the stop request (rclpy handles the shutdown)."""
+    global _raise
+    _raise = False
 
 
 def stop_requested() -> bool:
