@@ -42,11 +42,20 @@ class FrequencySweep:
         return np.asarray(self.upper_hz - self.lower_hz)
 
 
+MAX_RATE_RAD_S = 1e9  # far past the instability; keeps Omega^4 terms inside float64
+
+
 def _rates(omega_rad_s: ArrayLike) -> NDArray[np.float64]:
     w = np.asarray(omega_rad_s, dtype=float)
     if not np.all(np.isfinite(w)):
         bad = w[~np.isfinite(w)].flat[0]
         raise ParameterError(f"omega={bad!r} rad/s is not finite; allowed: a finite spin rate")
+    if np.any(np.abs(w) > MAX_RATE_RAD_S):
+        bad = w[np.abs(w) > MAX_RATE_RAD_S].flat[0]
+        raise ParameterError(
+            f"omega={bad:g} rad/s is beyond any spinning MEMS device; "
+            f"allowed: |omega| <= {MAX_RATE_RAD_S:g} rad/s"
+        )
     return w
 
 

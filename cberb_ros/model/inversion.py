@@ -153,7 +153,7 @@ def rate_noise_gain_rad_s_per_hz(op: OperatingPoint, omega_rad_s: ArrayLike) -> 
     from .gyroscopic import split_slope_hz_per_rad_s
 
     slope = np.abs(split_slope_hz_per_rad_s(op, omega_rad_s))
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", over="ignore"):
         return np.asarray(np.where(slope > 0, 1.0 / slope, np.inf))
 
 

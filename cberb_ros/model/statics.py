@@ -67,7 +67,6 @@ def static_deflection(
             "(the force depends on V^2, give the magnitude)"
         )
     g = device.gap
-    r = compliance_m_per_n * device.permittivity * device.electrode_area * v**2 / (2 * g**3)
     # Decide against the reported limit itself, not r >= 4/27: the two disagree in the last
     # bit, which let V = V_pi through (and refused the voltage one ulp below it).
     limit = pull_in_voltage(device, compliance_m_per_n)
@@ -77,6 +76,7 @@ def static_deflection(
             f"{name}={bad:.6g} V is at or beyond pull-in at {limit:.6g} V; "
             f"allowed: 0 <= {name} < {limit:.6g} V"
         )
+    r = compliance_m_per_n * device.permittivity * device.electrode_area * v**2 / (2 * g**3)
     # Smallest root of u^3 - 2u^2 + u - r = 0 in closed (trigonometric) form.
     # r may round to just above 4/27 for V a few ulp below V_pi: the clip gives u = 1/3 there.
     theta = np.arccos(np.clip(13.5 * r - 1.0, -1.0, 1.0))

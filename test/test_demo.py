@@ -1,0 +1,42 @@
+"""`make demo`'s job, run as a user runs it: `cberb demo` through its console script."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+from cberb_ros.bags import read_bag
+
+CBERB = shutil.which("cberb") or str(Path(sys.executable).with_name("cberb"))
+
+
+def test_demo_runs_live_nodes_records_and_compares(tmp_path: Path) -> None:
+    proc = subprocess.run(
+        [CBERB, "demo", "--out", str(tmp_path), "--duration", "2.5", "--json"],
+        capture_output=True,
+        text=True,
+        timeout=180,
+        env=os.environ.copy(),
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr
+    out = json.loads(proc.stdout)
+    assert len(out["reproduction"]) >= 8
+    assert all(Path(f).exists() for f in out["figures"])
+    live = out["live"]
+    # The bag really holds all five gyro topics, read back by the bag layer.
+    topics = read_bag(live["bag"])
+    for topic in ("/spin_rate_cmd", "/modal_frequencies", "/imu/data_raw", "/rate_estimate"):
+        assert topic in topics and len(topics[topic].payloads) >= 100, topic
+    assert "/diagnostics" in topics
+    # The offline inversion is the online estimator's code path: identical results.
+    assert live["offline_vs_online"]["/rate_estimate"]["identical"] is True
+    # A 2 rad/s sine, mode matched, noise on: errors are small against the command.
+    errors = live["errors"]["online"]
+    assert errors["rms_rad_s"] < 0.1
+    assert abs(errors["scale_factor_error"]) < 0.02
+    assert Path(live["plot"]).stat().st_size > 10_000
