@@ -17,6 +17,7 @@ from typing import Any, NoReturn
 import numpy as np
 
 from . import __version__
+from .argtypes import finite_float, mode_count, voltage, whirl_value
 from .model import (
     CberbError,
     DeviceParameters,
@@ -34,7 +35,6 @@ from .model import (
     split_slope_hz_per_rad_s,
     whirl_sign,
 )
-from .model.modes import MAX_MODES
 
 EXIT_USAGE = 2
 
@@ -51,51 +51,6 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         sys.stderr.write(f"{self.prog}: error: {message}\n")
         raise SystemExit(EXIT_USAGE)
-
-
-def finite_float(text: str) -> float:
-    """argparse type: a finite number, with a message naming the value otherwise."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"{text!r} is not finite; allowed: a finite number")
-    return value
-
-
-def voltage(text: str) -> float:
-    """argparse type: a finite, non-negative bias voltage."""
-    value = finite_float(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(
-            f"{text!r} V is negative; allowed: 0 <= V < pull-in (give the magnitude)"
-        )
-    return value
-
-
-def mode_count(text: str) -> int:
-    """argparse type: number of assumed modes per direction."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"{text!r} is not an integer; allowed: 1 to {MAX_MODES}"
-        ) from None
-    if not 1 <= value <= MAX_MODES:
-        raise argparse.ArgumentTypeError(f"{value} modes; allowed: 1 to {MAX_MODES}")
-    return value
-
-
-def whirl_value(text: str) -> int:
-    """argparse type: whirl sign, 1 or -1."""
-    try:
-        value = int(float(text))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}; allowed: 1 or -1") from None
-    if value not in (1, -1) or float(text) != value:
-        raise argparse.ArgumentTypeError(f"{text!r}; allowed: 1 or -1")
-    return value
 
 
 def device_from(args: argparse.Namespace) -> DeviceParameters:

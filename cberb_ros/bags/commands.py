@@ -9,11 +9,11 @@ raises a ``CberbError``/``ValueError``, which the CLI prints as one line, exit c
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 from typing import Any
 
+from cberb_ros.argtypes import finite_float, non_negative_float, positive_float, voltage
 from cberb_ros.bags.config import GYRO_TOPICS, GyroConfig, command_line
 from cberb_ros.bags.errors import BagError
 from cberb_ros.model.parameters import DeviceParameters, parse_overrides
@@ -30,39 +30,6 @@ class BagCommandError(BagError):
 # --- argparse types ---------------------------------------------------------------------
 
 
-def _number(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"{text!r} is not finite; allowed: a finite number")
-    return value
-
-
-def _positive(text: str) -> float:
-    value = _number(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
-    return value
-
-
-def _non_negative(text: str) -> float:
-    value = _number(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
-    return value
-
-
-def _voltage(text: str) -> float:
-    value = _number(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(
-            f"{text!r} V is negative; allowed: 0 <= V < pull-in (give the magnitude)"
-        )
-    return value
-
-
 def _seed(text: str) -> int:
     try:
         value = int(text)
@@ -76,7 +43,7 @@ def _seed(text: str) -> int:
 
 
 def _rate_hz(text: str) -> float:
-    value = _positive(text)
+    value = positive_float(text)
     if value > 1e6:
         raise argparse.ArgumentTypeError(f"{text!r} Hz; allowed: > 0 and <= 1e6 Hz")
     return value
@@ -375,10 +342,12 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
         "simulate", parents=[common], help="gyro_sim's model offline, straight into a bag"
     )
     p.add_argument("--profile", required=True, choices=SIMULATE_PROFILES, help="rate profile")
-    p.add_argument("--amplitude", type=_number, default=1.0, metavar="A", help="rad/s (1)")
-    p.add_argument("--period", type=_positive, default=10.0, metavar="S", help="s (10)")
-    p.add_argument("--offset", type=_number, default=0.0, metavar="R", help="rad/s added (0)")
-    p.add_argument("--duration", type=_positive, required=True, metavar="S", help="simulated s")
+    p.add_argument("--amplitude", type=finite_float, default=1.0, metavar="A", help="rad/s (1)")
+    p.add_argument("--period", type=positive_float, default=10.0, metavar="S", help="s (10)")
+    p.add_argument("--offset", type=finite_float, default=0.0, metavar="R", help="rad/s (0)")
+    p.add_argument(
+        "--duration", type=positive_float, required=True, metavar="S", help="simulated s"
+    )
     p.add_argument(
         "--rate",
         type=_rate_hz,
@@ -390,19 +359,19 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     p.add_argument("--output", required=True, metavar="DIR", help="bag directory to create")
     p.add_argument(
         "--vdc-drive",
-        type=_voltage,
+        type=voltage,
         metavar="V",
         help="drive bias, V (mismatched; without it the drive bias is matched)",
     )
     p.add_argument(
-        "--vdc-sense", type=_voltage, metavar="V", help=f"sense bias, V ({d.vdc_sense:g})"
+        "--vdc-sense", type=voltage, metavar="V", help=f"sense bias, V ({d.vdc_sense:g})"
     )
     p.add_argument(
         "--mode-match",
         action="store_true",
         help="match the drive frequency to the sense frequency (the default)",
     )
-    p.add_argument("--quality-factor", type=_positive, default=d.quality_factor, metavar="Q")
+    p.add_argument("--quality-factor", type=positive_float, default=d.quality_factor, metavar="Q")
     p.add_argument(
         "--noise",
         action=argparse.BooleanOptionalAction,
@@ -411,21 +380,21 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--white-noise",
-        type=_non_negative,
+        type=non_negative_float,
         default=n.white_noise_hz_per_sqrt_hz,
         metavar="HZ/RTHZ",
         help="white frequency noise density per tracker",
     )
     p.add_argument(
         "--drift",
-        type=_non_negative,
+        type=non_negative_float,
         default=n.drift_hz_per_sqrt_s,
         metavar="HZ/RTS",
         help="common-mode frequency random walk density",
     )
     p.add_argument(
         "--tracker-bandwidth",
-        type=_positive,
+        type=positive_float,
         default=n.tracker_bandwidth_hz,
         metavar="HZ",
         help="tracker -3 dB bandwidth",
@@ -456,7 +425,7 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     p.add_argument("output_dir", metavar="OUTPUT_DIR", help="bag directory to create")
     p.add_argument(
         "--duration",
-        type=_positive,
+        type=positive_float,
         metavar="S",
         help="stop S seconds after the first message (default: at Ctrl-C)",
     )
@@ -473,7 +442,7 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     p.add_argument("bag", metavar="BAG", help="bag directory or .mcap file")
     p.add_argument(
         "--rate",
-        type=_positive,
+        type=positive_float,
         default=1.0,
         metavar="X",
         help="speed factor: recorded spacing divided by X (1)",
@@ -482,7 +451,7 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     p.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics")
     p.add_argument(
         "--delay",
-        type=_non_negative,
+        type=non_negative_float,
         default=0.0,
         metavar="S",
         help="wait S seconds for subscribers before the first message",

@@ -1,0 +1,82 @@
+"""argparse value types shared by every ``cberb`` subcommand.
+
+Each raises ``argparse.ArgumentTypeError`` with the bad text and the allowed range, which
+the ``cberb`` parser prints as one line before exiting with code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from .model.modes import MAX_MODES
+
+__all__ = [
+    "finite_float",
+    "mode_count",
+    "non_negative_float",
+    "positive_float",
+    "voltage",
+    "whirl_value",
+]
+
+
+def finite_float(text: str) -> float:
+    """A finite number."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not finite; allowed: a finite number")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """A finite number > 0."""
+    value = finite_float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
+    return value
+
+
+def non_negative_float(text: str) -> float:
+    """A finite number >= 0."""
+    value = finite_float(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
+    return value
+
+
+def voltage(text: str) -> float:
+    """A finite, non-negative bias voltage (pull-in is checked by the model)."""
+    value = finite_float(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} V is negative; allowed: 0 <= V < pull-in (give the magnitude)"
+        )
+    return value
+
+
+def mode_count(text: str) -> int:
+    """Number of assumed modes per direction."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not an integer; allowed: 1 to {MAX_MODES}"
+        ) from None
+    if not 1 <= value <= MAX_MODES:
+        raise argparse.ArgumentTypeError(f"{value} modes; allowed: 1 to {MAX_MODES}")
+    return value
+
+
+def whirl_value(text: str) -> int:
+    """Whirl sign, 1 or -1."""
+    try:
+        number = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}; allowed: 1 or -1") from None
+    if number not in (1.0, -1.0):
+        raise argparse.ArgumentTypeError(f"{text!r}; allowed: 1 or -1")
+    return int(number)
