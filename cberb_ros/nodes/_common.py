@@ -169,7 +169,7 @@ class ConfiguredNode(Node):
             check_op = (changed & OP_NAMES) if self._live else ("vdc_drive" in requested)
             if check_op:
                 derived["op"] = operating_point_from(candidate)
-                check_vdc_drive(candidate, changed, requested)
+                check_vdc_drive(candidate, changed, requested, live=self._live)
             if changed & set(NOISE_NAMES):
                 derived["noise"] = noise_from(candidate)
             derived.update(self._validate_extra(candidate, changed))

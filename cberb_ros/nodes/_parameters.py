@@ -278,12 +278,16 @@ def check_vdc_drive(
     config: Mapping[str, Any],
     changed: Iterable[str],
     requested: Iterable[str],
+    *,
+    live: bool = True,
 ) -> None:
     """vdc_drive must be a valid bias; while mode_match is true it only changes with it.
 
-    A change of vdc_drive alone under mode_match would have no effect: it is refused
+    A live change of vdc_drive alone under mode_match would have no effect: it is refused
     rather than silently ignored. Set together with mode_match (one atomic request, as
-    rate_estimator does when it follows gyro_sim) the value is stored for later.
+    rate_estimator does when it follows gyro_sim) the value is stored for later, and so is
+    a start-up value (a parameter file dumped from a running node holds both), which is
+    used once mode_match is set to false.
     """
     if "vdc_drive" not in changed:
         return  # unchanged: in use it is checked with the operating point, else it waits
@@ -295,7 +299,7 @@ def check_vdc_drive(
         mode_match=False,
         quality_factor=float(config["quality_factor"]),
     )
-    if config["mode_match"] and "mode_match" not in set(requested):
+    if live and config["mode_match"] and "mode_match" not in set(requested):
         raise ParameterError(
             f"vdc_drive={float(config['vdc_drive']):g} V is not used while mode_match is true "
             "(the drive bias is chosen to match the modes); set mode_match to false with it"

@@ -36,6 +36,13 @@ _THROTTLE_S = 5.0
 _SYNC_PERIOD_S = 0.5
 
 
+def _resolve_node_name(name: str, namespace: str) -> str:
+    """Fully-qualified node name: absolute as given, relative under ``namespace``."""
+    if name.startswith("/"):
+        return "/" + name.strip("/")
+    return namespace.rstrip("/") + "/" + name.strip("/")
+
+
 def _specs() -> list[ParamSpec]:
     return [
         *common_specs(),
@@ -47,8 +54,8 @@ def _specs() -> list[ParamSpec]:
         ),
         ParamSpec(
             "simulator_node",
-            "/gyro_sim",
-            "fully-qualified name of the gyro_sim node to follow",
+            "gyro_sim",
+            "gyro_sim node to follow: a name relative to this node's namespace, or absolute",
             read_only=True,
         ),
     ]
@@ -75,7 +82,7 @@ class RateEstimatorNode(ConfiguredNode):
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
         self._diag_name = f"{self.get_fully_qualified_name()}: CBERB rate estimator"
 
-        self._sim_name = "/" + str(cfg["simulator_node"]).strip("/")
+        self._sim_name = _resolve_node_name(str(cfg["simulator_node"]), self.get_namespace())
         self._synced = False
         self._event_seq = 0
         self._sync_future: Future | None = None

@@ -483,3 +483,31 @@ def test_profile_runs_without_command_on_chosen_axis(ros: Ros) -> None:
     assert ros.spin_until(
         lambda: all(m.angular_velocity.y == pytest.approx(0.25, rel=1e-6) for m in imu[-5:])
     )
+
+
+def test_dumped_parameter_set_restarts(ros: Ros) -> None:
+    """A state reachable live (vdc_drive stored while mode_match is true) loads at start-up.
+
+    `ros2 param dump` of a running gyro_sim followed by `--params-file` must not be refused.
+    """
+    sim = ros.gyro_sim(noise=False, mode_match=True, vdc_sense=5.0, vdc_drive=11.0)
+    assert sim.get_parameter("vdc_drive").value == 11.0
+    # The stored drive bias is the one used once mode matching is switched off.
+    node = f"{ros.ns}/gyro_sim"
+    (r,) = ros.set_params(node, mode_match=False)
+    assert r.successful, r.reason
+    assert sim.op.vdc_drive == 11.0
+    # A live change of vdc_drive alone while matched is still refused with its reason.
+    (r,) = ros.set_params(node, mode_match=True)
+    assert r.successful, r.reason
+    (r,) = ros.set_params(node, vdc_drive=12.0)
+    assert not r.successful and "mode_match" in r.reason
+
+
+def test_default_simulator_node_is_relative_to_namespace(ros: Ros) -> None:
+    """Under a namespace, rate_estimator follows the gyro_sim in its own namespace."""
+    ros.gyro_sim(noise=False, vdc_sense=7.0)
+    estimator = ros.add(
+        RateEstimatorNode(**ros._kwargs({}))  # no simulator_node: the default, relative
+    )
+    assert ros.spin_until(lambda: estimator.get_parameter("vdc_sense").value == 7.0)
