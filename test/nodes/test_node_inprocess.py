@@ -323,8 +323,10 @@ def test_integer_and_double_values(ros: Ros) -> None:
 def test_startup_refusal_raises(ros: Ros) -> None:
     with pytest.raises(StartupError, match="pull-in"):
         GyroSimNode(**ros._kwargs({"vdc_sense": 40.0}))
-    with pytest.raises(StartupError, match="mode_match"):
-        RateEstimatorNode(**ros._kwargs({"vdc_drive": 3.0}))
+    # Stored for later under mode_match (see test_dumped_parameter_set_restarts), but the
+    # value itself is still judged: beyond pull-in is refused even while unused.
+    with pytest.raises(StartupError, match="pull-in"):
+        RateEstimatorNode(**ros._kwargs({"vdc_drive": 40.0}))
     # A soft device lowers pull-in: the bias is judged against the overridden device.
     with pytest.raises(StartupError, match="pull-in"):
         GyroSimNode(**ros._kwargs({"youngs_modulus": 1e9}))
