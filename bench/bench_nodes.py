@@ -12,12 +12,17 @@ Cases, in this order (pairs adjacent in time, so drifting machine load hits both
       gyro_sim      default parameters (noise on)                 }
       bare-follow   baselines.py timer --follow                   } command-to-output
       gyro_sim      noise:=false (the ideal sensor: no tracker lag) } latency
+      bare-follow-single   the same bare node on SingleThreadedExecutor (gyro_sim's)
   estimator         feeder at 2 kHz into baselines.py republish, then into rate_estimator
 
+The bare nodes use the executor the survey finds cheapest (``--executor`` to force one).
 Targets: gyro_sim achieved rate >= 99.5 % of bare, CPU <= 1.5x bare, p99 jitter <= 1.5x
 bare; command-to-output latency p99 <= one publish period + 0.5 ms.
 
-    python bench/bench_nodes.py [--duration 10] [--quick] [--json out.json]
+    python bench/bench_nodes.py [--duration 10] [--quick] [--repeat N] [--json out.json]
+    python bench/bench_nodes.py --tick-costs      # gyro_sim's hot path, us per call
+
+Results and the profile of gyro_sim: docs/benchmarks_nodes.md.
 """
 
 from __future__ import annotations
@@ -330,7 +335,7 @@ def pick_executor(survey: Sequence[dict[str, Any]]) -> str:
     if not ok:
         ok = [r for r in survey if "error" not in r and r.get("node_exit_code") == 0]
     if not ok:
-        return "single"
+        return M.HELPER_EXECUTOR  # no survey run: the choice the recorded survey supports
     return str(min(ok, key=lambda r: r["cpu_percent"])["executor"])
 
 
@@ -574,6 +579,9 @@ def tick_costs(n: int = 20000) -> dict[str, float]:
     out["RateEstimator.estimate (1 pair)"] = per_call(
         lambda: est.estimate(np.array([lo]), np.array([hi]), wh)
     )
+    out["RateEstimator.variance_from_pair (1 pair; rate_estimator, per message)"] = per_call(
+        lambda: est.variance_from_pair(lo, hi), n // 4
+    )
     out["invert_rate_unchecked (1 pair)"] = per_call(
         lambda: invert_rate_unchecked(op, a_lo, a_hi, wh)
     )
@@ -657,7 +665,9 @@ def main(argv: list[str] | None = None) -> int:
         help="baseline executor (auto: cheapest in the survey)",
     )
     ap.add_argument("--no-survey", action="store_true")
-    ap.add_argument("--only", default="", help="comma list of case-name prefixes to run")
+    ap.add_argument(
+        "--only", default="", help="comma list of case names, or prefixes such as gyro_sim@"
+    )
     ap.add_argument("--gyro-sim", help="command line run instead of the gyro_sim script")
     ap.add_argument("--rate-estimator", help="command line instead of rate_estimator")
     ap.add_argument(
@@ -714,7 +724,11 @@ def main(argv: list[str] | None = None) -> int:
     only = [p for p in args.only.split(",") if p]
 
     def wanted(c: Case) -> bool:
-        return not only or any(c.name.startswith(p) for p in only)
+        # A full case name matches exactly ("bare@200" is not "bare@2000"); anything else
+        # ("gyro_sim@", "executor:") is a prefix.
+        return not only or any(
+            c.name == p or (not p[-1].isdigit() and c.name.startswith(p)) for p in only
+        )
 
     with M.terminate_on_signal(children):
         survey = [

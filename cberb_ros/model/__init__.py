@@ -25,6 +25,7 @@ from .gyroscopic import (
 )
 from .inversion import (
     invert_rate,
+    invert_rate_scalar,
     invert_rate_unchecked,
     match_drive_voltage,
     match_sense_voltage,
@@ -60,6 +61,7 @@ __all__ = [
     "exact_pull_in_voltage",
     "instability_region",
     "invert_rate",
+    "invert_rate_scalar",
     "invert_rate_unchecked",
     "match_drive_voltage",
     "match_sense_voltage",

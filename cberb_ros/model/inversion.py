@@ -23,6 +23,7 @@ from .reduced import OperatingPoint
 __all__ = [
     "invert_rate",
     "invert_rate_unchecked",
+    "invert_rate_scalar",
     "rate_noise_gain_rad_s_per_hz",
     "match_drive_voltage",
     "match_sense_voltage",
@@ -105,6 +106,53 @@ def invert_rate_unchecked(
     return np.asarray(np.where(valid, rate * np.where(sign == 0, 1.0, sign), 0.0)), np.asarray(
         valid
     )
+
+
+def invert_rate_scalar(
+    op: OperatingPoint,
+    lower_hz: float,
+    upper_hz: float,
+    whirl: float = 1,
+    *,
+    sum_tolerance: float = DEFAULT_SUM_TOLERANCE,
+) -> tuple[float, bool]:
+    """``invert_rate_unchecked`` for one pair, in plain floats: (rate_rad_s, valid).
+
+    The same operations in the same order as the vectorised form (IEEE arithmetic rounds
+    each identically), so the result is bit for bit the same; a node's per-sample hot path
+    uses it because numpy on one-element arrays costs ten times more than the arithmetic.
+    """
+    c = op.coefficients
+    t = op.time_ref_s
+    lo = float(lower_hz)
+    hi = float(upper_hz)
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo > 0 and hi >= lo):
+        return 0.0, False
+    k = 2 * math.pi * t
+    dx = (k * (hi - lo)) * (k * (hi + lo))
+    klo, khi = k * lo, k * hi
+    sum_meas = klo * klo + khi * khi
+    c4dx = c.c4 * dx
+    a0 = abs(c.delta0)
+    cc = (a0 - c4dx) * (a0 + c4dx)
+    b = c.d1
+    disc = b * b - 4 * c.d2 * cc
+    if not disc >= 0:
+        return 0.0, False
+    denom = b + math.sqrt(disc)
+    if denom == 0:
+        return 0.0, False
+    u = -2 * cc / denom
+    sum_model = (c.c20 + c.c21 * u) / c.c4
+    rel = abs(sum_meas - sum_model) / sum_model
+    ddx = (4 * k * math.ulp(abs(hi))) * (k * (hi + lo))
+    within_round_off = (a0 - c4dx) <= c.c4 * ddx
+    if not ((u >= -1e-30 or within_round_off) and rel <= sum_tolerance):
+        return 0.0, False
+    rate = math.sqrt(max(u, 0.0)) / t
+    w = float(whirl)
+    sign = (0.0 if w == 0 else math.copysign(1.0, w)) * math.copysign(1.0, c.g)
+    return rate * (1.0 if sign == 0 else sign), True
 
 
 def invert_rate(

@@ -16,6 +16,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _impl
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
 from sensor_msgs.msg import Imu
 
 from ..model.errors import CberbError
@@ -35,6 +36,7 @@ from ._startup import quiet, stop_requested
 from .errors import StartupError
 
 __all__ = [
+    "COMMAND_QOS",
     "INPUT_QOS",
     "SENSOR_QOS",
     "UNMEASURED_VARIANCE",
@@ -64,12 +66,21 @@ INPUT_QOS = QoSProfile(
     reliability=ReliabilityPolicy.BEST_EFFORT,
     durability=DurabilityPolicy.VOLATILE,
 )
+# Commands: only the latest matters, so a late executor never works through a backlog of
+# stale ones (that backlog, not the arithmetic, dominated command-to-sample latency).
+COMMAND_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
 # Variance of the two angular-velocity axes the single-axis gyroscope does not measure:
 # (1000 rad/s)^2, finite (REP 145 has no per-axis "not provided") and large enough that any
 # filter ignores the 0.0 they carry.
 UNMEASURED_VARIANCE = 1.0e6
 
 _NS = 1_000_000_000
+_SPIN_SLICE_S = 0.5
 _RCLError = _impl.RCLError
 
 
@@ -194,6 +205,26 @@ class ConfiguredNode(Node):
         self._apply(changed, derived)
 
 
+def _make_executor() -> Any:
+    """EventsExecutor where this rclpy has it (half the CPU per callback), else single-threaded.
+
+    Measured in bench/bench_nodes.py: 189 us against 414 us of executor work per callback.
+    """
+    try:
+        from rclpy.experimental import EventsExecutor
+    except ImportError:  # pragma: no cover - older rclpy
+        return SingleThreadedExecutor()
+    return EventsExecutor()
+
+
+def _spin(executor: Any, node: Node) -> None:
+    """Spin until shutdown. A never-done future with a finite timeout, in a loop: this
+    rclpy's ``EventsExecutor.spin()`` (and an untimed future) busy-waits a whole core."""
+    future: Future = Future()
+    while rclpy.ok(context=node.context) and not stop_requested():
+        executor.spin_until_future_complete(future, timeout_sec=_SPIN_SLICE_S)
+
+
 def run(factory: Callable[[], Node], args: list[str] | None, prog: str) -> int:
     """Init, spin until Ctrl-C / SIGTERM, shut down; exit code 2 on a refused start-up value."""
     try:
@@ -213,11 +244,11 @@ def run(factory: Callable[[], Node], args: list[str] | None, prog: str) -> int:
             if stop_requested() or not rclpy.ok():
                 return 0  # stopped while starting
             raise
-        executor = SingleThreadedExecutor()
+        executor = _make_executor()
         executor.add_node(node)
         try:
             if not stop_requested():
-                executor.spin()
+                _spin(executor, node)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         except _RCLError:

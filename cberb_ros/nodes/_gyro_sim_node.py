@@ -20,7 +20,7 @@ from ..sensor.diagnostics import diagnose
 from ..sensor.measurement import FmGyroSimulator, Sample
 from ..sensor.profiles import RateProfile
 from ._common import (
-    INPUT_QOS,
+    COMMAND_QOS,
     SENSOR_QOS,
     ConfiguredNode,
     ImuTemplate,
@@ -36,6 +36,7 @@ _NS = 1_000_000_000
 # back-filling every missed sample.
 _MAX_CATCH_UP_NS = _NS // 2
 _THROTTLE_S = 5.0
+MIN_PUBLISH_RATE_HZ = 1e-9
 
 
 def _specs() -> list[ParamSpec]:
@@ -47,8 +48,9 @@ def _specs() -> list[ParamSpec]:
             200.0,
             "sample and publish rate; the timer runs on the node clock (use_sim_time)",
             unit="Hz",
-            low=0.0,
-            low_open=True,
+            # The timer period is an int64 of nanoseconds: rates below ~1.1e-10 Hz cannot be
+            # timed (rclpy raises, from a parameter callback); 1e-9 Hz is a sample per 32 years.
+            low=MIN_PUBLISH_RATE_HZ,
             high=10000.0,
         ),
         *PROFILE_SPECS,
@@ -87,7 +89,7 @@ class GyroSimNode(ConfiguredNode):
         self._pub_imu = self.create_publisher(Imu, "imu/data_raw", SENSOR_QOS)
         self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._sub = self.create_subscription(
-            Vector3Stamped, "spin_rate_cmd", self._on_command, INPUT_QOS
+            Vector3Stamped, "spin_rate_cmd", self._on_command, COMMAND_QOS
         )
         self._timer = self.create_timer(self._period / _NS, self._tick)
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)

@@ -12,7 +12,6 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from rcl_interfaces.msg import Parameter as ParameterMsg
@@ -34,6 +33,9 @@ __all__ = ["RateEstimatorNode"]
 
 _THROTTLE_S = 5.0
 _SYNC_PERIOD_S = 0.5
+
+
+_VARIANCE_REL = 1e-3
 
 
 def _resolve_node_name(name: str, namespace: str) -> str:
@@ -82,6 +84,8 @@ class RateEstimatorNode(ConfiguredNode):
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
         self._diag_name = f"{self.get_fully_qualified_name()}: CBERB rate estimator"
 
+        self._var = 0.0
+        self._var_at: float | None = None
         self._sim_name = _resolve_node_name(str(cfg["simulator_node"]), self.get_namespace())
         self._synced = False
         self._event_seq = 0
@@ -106,6 +110,7 @@ class RateEstimatorNode(ConfiguredNode):
         cfg = self.config
         if "op" in derived or "noise" in derived:
             self._estimator = RateEstimator(self.op, self.noise)
+            self._var_at = None
         if changed & {"frame_id", "sensitive_axis"}:
             self._imu = ImuTemplate(str(cfg["frame_id"]), str(cfg["sensitive_axis"]))
         summary = ", ".join(f"{n}={cfg[n]}" for n in sorted(changed))
@@ -176,16 +181,24 @@ class RateEstimatorNode(ConfiguredNode):
                 f"dropped modal_frequencies ({lo!r}, {hi!r}, whirl {z!r}): not a measurement"
             )
             return
-        rate, ok = self._estimator.estimate(np.array([lo]), np.array([hi]), int(z))
-        if not ok[0]:
+        rate, ok = self._estimator.estimate_scalar(lo, hi, int(z))
+        if not ok:
             self._drop(
                 f"dropped modal_frequencies lower={lo:.9g} Hz, upper={hi:.9g} Hz: no rate "
                 f"produces this pair at vdc_drive={self.op.vdc_drive:.6g} V, "
                 f"vdc_sense={self.op.vdc_sense:.6g} V"
             )
             return
-        var = float(self._estimator.variance_from_pair(lo, hi)[0])
-        self._last_rate = float(rate[0])
+        # The variance varies slowly with the rate: refresh it when |rate| has moved by more
+        # than 0.1 % or one standard deviation since it was computed (it costs ~100 us).
+        a = abs(rate)
+        if self._var_at is None or abs(a - self._var_at) > (
+            _VARIANCE_REL * max(a, self._var_at) + math.sqrt(self._var)
+        ):
+            self._var = float(self._estimator.variance_from_pair(lo, hi)[0])
+            self._var_at = a
+        var = self._var
+        self._last_rate = rate
         frame = msg.header.frame_id or str(self.config["frame_id"])
         self._pub.publish(self._imu.fill(msg.header.stamp, self._last_rate, var, frame))
         self._published += 1

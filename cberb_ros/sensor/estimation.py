@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..model.gyroscopic import coupled_frequencies
-from ..model.inversion import invert_rate_unchecked
+from ..model.inversion import invert_rate_scalar, invert_rate_unchecked
 from ..model.reduced import OperatingPoint
 from .noise import NoiseSettings
 
@@ -68,6 +68,22 @@ class RateEstimator:
                 & (np.abs(mean - self.zero_rate_mean_hz) <= _MEAN_REL * self.zero_rate_mean_hz)
             )
         return np.asarray(np.where(floor, 0.0, rate)), np.asarray(valid | floor)
+
+    def estimate_scalar(self, lower_hz: float, upper_hz: float, whirl: float) -> tuple[float, bool]:
+        """``estimate`` for one pair in plain floats, bit for bit the same (the hot path)."""
+        rate, valid = invert_rate_scalar(self.op, lower_hz, upper_hz, whirl)
+        if valid:
+            return rate, True
+        lo, hi = float(lower_hz), float(upper_hz)
+        split = hi - lo
+        mean = 0.5 * (lo + hi)
+        floor = (
+            lo > 0
+            and split <= self.zero_rate_split_hz
+            and split >= self.zero_rate_split_hz - self._floor_tol_hz
+            and abs(mean - self.zero_rate_mean_hz) <= _MEAN_REL * self.zero_rate_mean_hz
+        )
+        return (0.0, True) if floor else (rate, False)
 
     def _magnitude(
         self, mean_hz: NDArray[np.float64], split_hz: NDArray[np.float64]

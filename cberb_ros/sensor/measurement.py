@@ -238,10 +238,8 @@ class FmGyroSimulator:
         f_lo, f_hi, base, var = self._last_true
         if not self._noise.enabled:
             if self._ideal is None:
-                est, ok = self._estimator.estimate(np.array([f_lo]), np.array([f_hi]), base)
-                self._ideal = Sample(
-                    applied, f_lo, f_hi, base, float(est[0]), bool(ok[0]), var, clamped
-                )
+                est, ok = self._estimator.estimate_scalar(f_lo, f_hi, base)
+                self._ideal = Sample(applied, f_lo, f_hi, base, est, ok, var, clamped)
             return self._ideal
         w = self._row()
         if self._sig is None:
@@ -259,8 +257,8 @@ class FmGyroSimulator:
         whirl = base if base != 0 else 1
         if lo > hi:
             lo, hi, whirl = hi, lo, -whirl
-        est, valid = self._estimator.estimate(np.array([lo]), np.array([hi]), whirl)
-        return Sample(applied, lo, hi, whirl, float(est[0]), bool(valid[0]), var, clamped)
+        est, valid = self._estimator.estimate_scalar(lo, hi, whirl)
+        return Sample(applied, lo, hi, whirl, est, valid, var, clamped)
 
     def simulate(self, rate_rad_s: ArrayLike) -> Measurement:
         """Samples at every rate of a 1-D array (one per sample period), vectorised.

@@ -14,6 +14,9 @@ from ..model.parameters import check_finite
 __all__ = ["PROFILE_KINDS", "RateProfile"]
 
 PROFILE_KINDS = ("none", "constant", "step", "sine", "ramp")
+# Shortest period: stamps have 1 ns resolution, and above it t / period stays finite for any
+# t below 1e299 s (a subnormal period overflows the phase: sin(inf) raises, inf % 1 is NaN).
+MIN_PERIOD_S = 1e-9
 
 
 @dataclass(frozen=True)
@@ -45,6 +48,17 @@ class RateProfile:
         object.__setattr__(
             self, "period_s", check_finite("profile_period", self.period_s, unit="s", positive=True)
         )
+        if self.period_s < MIN_PERIOD_S:
+            raise ParameterError(
+                f"profile_period={self.period_s:g} s is too short; allowed: >= {MIN_PERIOD_S:g} s"
+            )
+        # |rate| <= |offset| + |amplitude|: finite when this sum is.
+        if not math.isfinite(abs(self.offset_rad_s) + abs(self.amplitude_rad_s)):
+            raise ParameterError(
+                f"profile_offset={self.offset_rad_s:g} rad/s with profile_amplitude="
+                f"{self.amplitude_rad_s:g} rad/s overflows; allowed: |offset| + |amplitude| "
+                "finite"
+            )
 
     def __call__(self, t_s: ArrayLike) -> NDArray[np.float64]:
         """Rate (rad/s) at each time (s), vectorised."""

@@ -8,22 +8,19 @@ from __future__ import annotations
 
 import json
 import os
-import re
-import shutil
 import signal
-import subprocess
-import sys
-import threading
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
+from _rosutil import Proc, kill_recording_and_repair, replay_cli  # noqa: E402
+from _rosutil import script as _script  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
@@ -41,7 +38,6 @@ pytestmark = pytest.mark.ros
 DEADLINE_S = 30.0  # discovery between processes takes 2-3 s; allow for a loaded machine
 DOMAIN_OFFSET = 120
 BAGS = Path(__file__).resolve().parents[2] / "bags"
-PROGRESS = re.compile(r"written=(\d+) flushed=(\d+) topics=(\d+)/(\d+)")
 GYRO_ARGS = [
     "-p",
     "profile:=sine",
@@ -60,66 +56,6 @@ def _domain(k: int) -> int:
     env = os.environ.get("ROS_DOMAIN_ID", "").strip()
     base = int(env) if env else 60
     return (base + DOMAIN_OFFSET + k) % 230
-
-
-def _script(name: str) -> str:
-    found = shutil.which(name) or shutil.which(name, path=str(Path(sys.executable).parent))
-    assert found, f"console script {name} not installed"
-    return found
-
-
-def _env(domain: int) -> dict[str, str]:
-    env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(domain)
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    env["PYTHONUNBUFFERED"] = "1"
-    return env
-
-
-class Proc:
-    """A child process whose stderr lines are collected by a thread."""
-
-    def __init__(self, argv: list[str], domain: int, log: Path) -> None:
-        self.popen = subprocess.Popen(
-            argv, env=_env(domain), stdout=subprocess.PIPE, stderr=subprocess.PIPE
-        )
-        self.lines: list[str] = []
-        self.log = log
-        self._reader = threading.Thread(target=self._collect, args=(self.popen.stderr,))
-        self._reader.daemon = True
-        self._reader.start()
-
-    def _collect(self, stream: IO[bytes]) -> None:
-        for raw in stream:
-            self.lines.append(raw.decode(errors="replace").rstrip("\n"))
-
-    def progress(self) -> tuple[int, int, int] | None:
-        for line in reversed(self.lines):
-            m = PROGRESS.search(line)
-            if m:
-                return int(m[1]), int(m[2]), int(m[3])
-        return None
-
-    def wait_for(self, pred: Callable[[], bool], what: str) -> None:
-        deadline = time.monotonic() + DEADLINE_S
-        while time.monotonic() < deadline:
-            if pred():
-                return
-            assert self.popen.poll() is None, f"exited early: {self.lines[-5:]}"
-            time.sleep(0.05)
-        pytest.fail(f"{what} within {DEADLINE_S} s; last lines: {self.lines[-5:]}")
-
-    def stop(self, sig: int = signal.SIGINT, timeout: float = 20.0) -> tuple[int, str]:
-        if self.popen.poll() is None:
-            self.popen.send_signal(sig)
-        try:
-            out, _ = self.popen.communicate(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            self.popen.kill()
-            out, _ = self.popen.communicate()
-        self._reader.join(timeout=2.0)
-        self.log.write_text("\n".join(self.lines))
-        return self.popen.returncode, out.decode(errors="replace")
 
 
 @pytest.fixture(scope="module")
@@ -196,25 +132,16 @@ def test_sigkill_then_bag_repair_recovers_what_was_flushed(live_gyro: int, tmp_p
     bag = tmp_path / "killed"
     rec = Proc([_script("cberb"), "record", str(bag)], live_gyro, tmp_path / "k.log")
     rec.wait_for(_recorded_enough(rec, 500), "4 topics and 500 messages recorded")
-    written, flushed, _ = rec.progress() or (0, 0, 0)
-    code, _ = rec.stop(signal.SIGKILL)
-    assert code == -signal.SIGKILL
-    written, flushed, _ = rec.progress() or (written, flushed, 0)
+    written, flushed, report = kill_recording_and_repair(rec, bag)
     assert flushed == written, "the recorder flushes before it reports"
-    repair = subprocess.run(
-        [_script("cberb"), "bag-repair", str(bag), "--json"],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
-    assert repair.returncode == 0, repair.stderr
-    report = json.loads(repair.stdout)
     assert report["was_damaged"]
     assert report["message_count"] >= 0.99 * written, (report["message_count"], written)
     with BagReader(bag) as reader:
         assert not reader.truncated
         assert reader.read_custom_data()["cberb_ros.source"] == "record"
     _check_replay_and_resimulation(bag)
+    replayed = replay_cli(bag)  # the command line too (exit code 0); the long run: test/soak
+    assert not replayed["truncated"] and replayed["samples"] > 0
 
 
 def _probe(domain: int) -> tuple[Any, Node, SingleThreadedExecutor]:
