@@ -112,11 +112,13 @@ class RateEstimator:
         hi = np.atleast_1d(np.asarray(upper_hz, dtype=float))
         if self.split_std_hz == 0.0:
             return np.asarray(np.full(np.broadcast(lo, hi).shape, VARIANCE_FLOOR_RAD2_S2))
-        mean = 0.5 * (lo + hi)
-        split = hi - lo
-        up = self._magnitude(mean, split + self.split_std_hz)
-        down = self._magnitude(mean, split - self.split_std_hz)
-        var = (0.5 * (up - down)) ** 2
+        # Non-finite input (refused upstream, but possible here) maps to the floor below.
+        with np.errstate(invalid="ignore", over="ignore"):
+            mean = 0.5 * (lo + hi)
+            split = hi - lo
+            up = self._magnitude(mean, split + self.split_std_hz)
+            down = self._magnitude(mean, split - self.split_std_hz)
+            var = (0.5 * (up - down)) ** 2
         return np.asarray(
             np.maximum(
                 np.where(np.isfinite(var), var, VARIANCE_FLOOR_RAD2_S2), VARIANCE_FLOOR_RAD2_S2
