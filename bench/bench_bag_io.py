@@ -17,12 +17,11 @@ import argparse
 import json
 import shutil
 import tempfile
-import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 import numpy as np
+from _timing import best_of  # bench/ is on sys.path when run as a script
 
 from cberb_ros.bags import (
     VECTOR3_STAMPED,
@@ -38,16 +37,6 @@ TOPIC = "/gyro/rate"
 FRAME_ID = "gyro_link"
 T0_NS = 1_700_000_000_000_000_000
 PERIOD_NS = 1_000_000  # 1 kHz
-
-
-def best_of(fn: Callable[[], Any], repeats: int) -> float:
-    """Shortest wall time of ``repeats`` calls."""
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def main() -> None:

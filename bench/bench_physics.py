@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 
 import numpy as np
 import scipy.linalg
+from _timing import best_of  # bench/ is on sys.path when run as a script
 
 from cberb_ros.model import (
     DeviceParameters,
@@ -45,15 +45,6 @@ def baseline_per_rate(op: OperatingPoint, omega: np.ndarray) -> np.ndarray:
         im = np.sort(np.abs(ev.imag))
         out[i] = im[::2] * scale
     return out
-
-
-def best_of(fn, repeats: int) -> float:
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def main() -> None:

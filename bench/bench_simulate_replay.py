@@ -22,25 +22,15 @@ import argparse
 import json
 import shutil
 import tempfile
-import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+from _timing import best_of  # bench/ is on sys.path when run as a script
 
 from cberb_ros.bags.config import GyroConfig
 from cberb_ros.bags.replay import replay_bag
 from cberb_ros.bags.simulate import simulate_bag
 from cberb_ros.sensor.profiles import RateProfile
-
-
-def best_of(fn: Callable[[], Any], repeats: int) -> float:
-    """Shortest wall time of ``repeats`` calls."""
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def main() -> None:
