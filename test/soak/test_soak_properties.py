@@ -278,6 +278,9 @@ def test_estimate_outputs_stay_finite(
         assert rate[0] == 0.0
     var = est.variance_from_pair(lower, upper)
     assert np.isfinite(var).all() and (var >= VARIANCE_FLOOR_RAD2_S2).all()
+    # The nodes' per-sample path: the scalar form, finite and refusing the same pairs.
+    scalar, scalar_ok = est.estimate_scalar(lower, upper, whirl)
+    assert math.isfinite(scalar) and scalar_ok == bool(ok[0]), (scalar, scalar_ok, rate, ok)
 
 
 @settings(max_examples=1000, deadline=None)
