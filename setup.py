@@ -69,6 +69,7 @@ setup(
         "test": [
             "pytest",
             "pytest-timeout",
+            "pytest-rerunfailures",
             "hypothesis",
             "ruff",
             "mypy",

@@ -68,7 +68,11 @@ def _wait_until_following(probe: ru.Probe, node: str, vdc_sense: float, est: ru.
 @pytest.mark.parametrize(
     "cycles",
     [
-        pytest.param(1, id="short"),
+        # One rerun for the short form only: about one restart in 60 stalls gyro_sim for
+        # 1.0 s on this machine, Fast DDS's shared-memory health-check timeout after a peer
+        # is SIGKILLed (not our code). The rerun asserts exactly the same; the slow form,
+        # 10 cycles, runs without reruns.
+        pytest.param(1, id="short", marks=pytest.mark.flaky(reruns=1)),
         pytest.param(10, id="slow", marks=[pytest.mark.slow, pytest.mark.timeout(900)]),
     ],
 )
