@@ -131,31 +131,25 @@ def _role_listen(args: argparse.Namespace) -> None:
     if args.type == "imu":
         from sensor_msgs.msg import Imu as Msg
 
-        def cb(msg: Any) -> None:
-            recv.append(now())
-            s = msg.header.stamp
-            stamp.append(s.sec * 1_000_000_000 + s.nanosec)
-            v = msg.angular_velocity
-            xs.append(v.x)
-            ys.append(v.y)
-            zs.append(v.z)
-            if not ready[0]:
-                ready[0] = True
-                print("READY", flush=True)
+        def vector_of(msg: Any) -> Any:
+            return msg.angular_velocity
     else:
         from geometry_msgs.msg import Vector3Stamped as Msg
 
-        def cb(msg: Any) -> None:
-            recv.append(now())
-            s = msg.header.stamp
-            stamp.append(s.sec * 1_000_000_000 + s.nanosec)
-            v = msg.vector
-            xs.append(v.x)
-            ys.append(v.y)
-            zs.append(v.z)
-            if not ready[0]:
-                ready[0] = True
-                print("READY", flush=True)
+        def vector_of(msg: Any) -> Any:
+            return msg.vector
+
+    def cb(msg: Any) -> None:
+        recv.append(now())
+        s = msg.header.stamp
+        stamp.append(s.sec * 1_000_000_000 + s.nanosec)
+        v = vector_of(msg)
+        xs.append(v.x)
+        ys.append(v.y)
+        zs.append(v.z)
+        if not ready[0]:
+            ready[0] = True
+            print("READY", flush=True)
 
     # Best effort matches both reliable and best-effort publishers; a deep history keeps
     # a briefly descheduled listener from dropping samples.

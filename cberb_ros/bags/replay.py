@@ -498,6 +498,12 @@ def plot_replay(result: ReplayResult, out: str | Path) -> Path:
     ax.legend(loc="upper right", fontsize=8)
 
     ax = axes[1]
+    matched = None
+    if result.online_topic is not None:
+        s = result.online[result.online_topic]
+        ia, ib = _match(off.stamp_ns, s.stamp_ns)
+        st = max(1, ia.size // 20_000)
+        matched = (s, ia, ib, st)
     if result.command is not None:
         ax.plot(
             t[::step],
@@ -505,10 +511,8 @@ def plot_replay(result: ReplayResult, out: str | Path) -> Path:
             lw=0.6,
             label="offline - commanded",
         )
-        if result.online_topic is not None:
-            s = result.online[result.online_topic]
-            ia, ib = _match(off.stamp_ns, s.stamp_ns)
-            st = max(1, ia.size // 20_000)
+        if matched is not None:
+            s, ia, ib, st = matched
             ax.plot(
                 t[ia][::st],
                 (s.rate_rad_s[ib] - result.command[ia])[::st],
@@ -516,10 +520,8 @@ def plot_replay(result: ReplayResult, out: str | Path) -> Path:
                 ls="--",
                 label="online - commanded",
             )
-    if result.online_topic is not None:
-        s = result.online[result.online_topic]
-        ia, ib = _match(off.stamp_ns, s.stamp_ns)
-        st = max(1, ia.size // 20_000)
+    if matched is not None:
+        s, ia, ib, st = matched
         ax.plot(
             t[ia][::st],
             (off.rate_rad_s[ia] - s.rate_rad_s[ib])[::st],
