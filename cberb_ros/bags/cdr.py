@@ -29,12 +29,9 @@ import numpy as np
 import numpy.typing as npt
 
 from cberb_ros.bags.errors import BagError
-
-VECTOR3_STAMPED = "geometry_msgs/msg/Vector3Stamped"
-IMU = "sensor_msgs/msg/Imu"
+from cberb_ros.interfaces import IMU, NS_PER_S, VECTOR3_STAMPED
 
 CDR_LE_HEADER = b"\x00\x01\x00\x00"
-_NS_PER_S = 1_000_000_000
 _INT32_MIN, _INT32_MAX = -(2**31), 2**31 - 1
 _VECTOR3_F64 = 3
 _IMU_F64 = 4 + 9 + 3 + 9 + 3 + 9
@@ -232,12 +229,12 @@ def _encode(
     fid = _frame_id_bytes(frame_id)
     dtype = _layout(fid, values.shape[1])
     n = stamps.shape[0]
-    sec, nanosec = np.divmod(stamps, _NS_PER_S)
+    sec, nanosec = np.divmod(stamps, NS_PER_S)
     if n and (sec.min() < _INT32_MIN or sec.max() > _INT32_MAX):
         bad = stamps[(sec < _INT32_MIN) | (sec > _INT32_MAX)][0]
         msg = (
             f"stamp_ns {bad} does not fit builtin_interfaces/Time (int32 seconds); "
-            f"allowed range [{_INT32_MIN * _NS_PER_S}, {(_INT32_MAX + 1) * _NS_PER_S})"
+            f"allowed range [{_INT32_MIN * NS_PER_S}, {(_INT32_MAX + 1) * NS_PER_S})"
         )
         raise BagError(msg)
     rec = np.zeros(n, dtype=dtype)
@@ -285,7 +282,7 @@ def _decode(
     if not np.array_equal(fixed, np.broadcast_to(fixed[0], fixed.shape)):
         return _decode_per_message(payloads, n_f64, msgtype)
     rec = np.ascontiguousarray(mat).reshape(-1).view(_layout(fid, n_f64))
-    stamps = rec["sec"].astype(np.int64) * _NS_PER_S + rec["nanosec"].astype(np.int64)
+    stamps = rec["sec"].astype(np.int64) * NS_PER_S + rec["nanosec"].astype(np.int64)
     return stamps, _frame_id_str(fid), np.array(rec["values"], dtype=np.float64)
 
 
@@ -312,7 +309,7 @@ def _decode_per_message(
         except Exception as exc:  # rosbags raises assorted errors on malformed data
             text = f"payload {i} ({len(raw)} bytes) is not a valid {msgtype}: {exc}"
             raise BagError(text) from None
-        stamps[i] = msg.header.stamp.sec * _NS_PER_S + msg.header.stamp.nanosec
+        stamps[i] = msg.header.stamp.sec * NS_PER_S + msg.header.stamp.nanosec
         frame_ids.add(msg.header.frame_id)
         values[i] = _flatten(msg, msgtype)
     if len(frame_ids) > 1:

@@ -38,6 +38,19 @@ from typing import Any
 
 from cberb_ros import __version__
 from cberb_ros.bags.errors import BagError
+from cberb_ros.interfaces import (
+    AXES,
+    DIAGNOSTIC_ARRAY,
+    DIAGNOSTICS,
+    GYRO_TOPICS,
+    IMU,
+    IMU_DATA_RAW,
+    MODAL_FREQUENCIES,
+    RATE_ESTIMATE,
+    SPIN_RATE_CMD,
+    TOPIC_TYPES,
+    VECTOR3_STAMPED,
+)
 from cberb_ros.model.errors import CberbError
 from cberb_ros.model.gyroscopic import coupled_frequencies
 from cberb_ros.model.parameters import DeviceParameters
@@ -45,26 +58,6 @@ from cberb_ros.model.reduced import OperatingPoint
 from cberb_ros.sensor.noise import NoiseSettings
 from cberb_ros.sensor.operating import build_operating_point, max_rate_rad_s
 from cberb_ros.sensor.profiles import RateProfile
-
-# --- topics (absolute names, as recorded) -------------------------------------------------
-SPIN_RATE_CMD = "/spin_rate_cmd"
-MODAL_FREQUENCIES = "/modal_frequencies"
-IMU_DATA_RAW = "/imu/data_raw"
-RATE_ESTIMATE = "/rate_estimate"
-DIAGNOSTICS = "/diagnostics"
-GYRO_TOPICS = (SPIN_RATE_CMD, MODAL_FREQUENCIES, IMU_DATA_RAW, RATE_ESTIMATE, DIAGNOSTICS)
-
-VECTOR3_STAMPED = "geometry_msgs/msg/Vector3Stamped"
-IMU = "sensor_msgs/msg/Imu"
-DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
-TOPIC_TYPES = {
-    SPIN_RATE_CMD: VECTOR3_STAMPED,
-    MODAL_FREQUENCIES: VECTOR3_STAMPED,
-    IMU_DATA_RAW: IMU,
-    RATE_ESTIMATE: IMU,
-    DIAGNOSTICS: DIAGNOSTIC_ARRAY,
-}
-AXES = ("x", "y", "z")
 
 # --- custom_data keys ---------------------------------------------------------------------
 KEY_FORMAT = "cberb_ros.format"

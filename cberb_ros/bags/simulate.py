@@ -48,19 +48,25 @@ from cberb_ros.bags.errors import BagError
 from cberb_ros.bags.mcapfile import DEFAULT_CHUNK_SIZE_BYTES
 from cberb_ros.bags.metadata import RELIABLE_QOS
 from cberb_ros.bags.writer import BagWriter
+from cberb_ros.interfaces import (
+    GYRO_STATUS_SUFFIX,
+    HARDWARE_ID,
+    NS_PER_S,
+    UNMEASURED_VARIANCE,
+    period_ns,
+    status_name,
+)
 from cberb_ros.sensor.diagnostics import diagnose
 from cberb_ros.sensor.estimation import RateEstimator
 from cberb_ros.sensor.measurement import FmGyroSimulator, Measurement
 
-NS_PER_S = 1_000_000_000
 DEFAULT_START_NS = 1_700_000_000 * NS_PER_S
 """Stamp of the first sample unless told otherwise: fixed, so a bag is reproducible."""
 DEFAULT_BLOCK = 65_536
 _SLICE = 4096  # samples per topic written in turn
 MAX_SAMPLES = 200_000_000
-# REP 145 for a single-axis rate sensor, as gyro_sim's ImuTemplate fills it.
-UNMEASURED_VARIANCE = 1.0e6
-DIAGNOSTIC_NAME = "/gyro_sim: CBERB FM gyroscope"
+# The status name gyro_sim publishes from the root namespace.
+DIAGNOSTIC_NAME = status_name("/gyro_sim", GYRO_STATUS_SUFFIX)
 
 Progress = Callable[[int], None]
 """Called with the number of samples just written."""
@@ -81,11 +87,6 @@ class SimulationResult:
     def message_count(self) -> int:
         """Messages over all topics."""
         return sum(self.messages_per_topic.values())
-
-
-def period_ns(rate_hz: float) -> int:
-    """gyro_sim's sample period for a publish rate: ``round(1e9 / rate)``, at least 1 ns."""
-    return max(1, round(NS_PER_S / rate_hz))
 
 
 def sample_count(duration_s: float, rate_hz: float) -> int:
@@ -277,7 +278,7 @@ def _diagnostics_payload(
         level=int(d.level),
         name=DIAGNOSTIC_NAME,
         message=d.message,
-        hardware_id="cberb",
+        hardware_id=HARDWARE_ID,
         values=[t["diagnostic_msgs/msg/KeyValue"](key=k, value=v) for k, v in d.values],
     )
     sec, nsec = divmod(int(stamp_ns), NS_PER_S)
@@ -418,7 +419,6 @@ __all__ = [
     "SimulationResult",
     "commanded_rates",
     "make_simulator",
-    "period_ns",
     "resimulate",
     "resimulate_recording",
     "sample_count",

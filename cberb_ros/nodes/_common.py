@@ -19,10 +19,10 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.task import Future
 from sensor_msgs.msg import Imu
 
+from ..interfaces import AXES, HARDWARE_ID, NS_PER_S, UNMEASURED_VARIANCE
 from ..model.errors import CberbError
 from ..sensor.diagnostics import Diagnosis
 from ._parameters import (
-    AXES,
     NOISE_NAMES,
     OP_NAMES,
     ParamSpec,
@@ -39,7 +39,6 @@ __all__ = [
     "COMMAND_QOS",
     "INPUT_QOS",
     "SENSOR_QOS",
-    "UNMEASURED_VARIANCE",
     "ConfiguredNode",
     "ImuTemplate",
     "run",
@@ -74,18 +73,12 @@ COMMAND_QOS = QoSProfile(
     reliability=ReliabilityPolicy.BEST_EFFORT,
     durability=DurabilityPolicy.VOLATILE,
 )
-# Variance of the two angular-velocity axes the single-axis gyroscope does not measure:
-# (1000 rad/s)^2, finite (REP 145 has no per-axis "not provided") and large enough that any
-# filter ignores the 0.0 they carry.
-UNMEASURED_VARIANCE = 1.0e6
-
-_NS = 1_000_000_000
 _SPIN_SLICE_S = 0.5
 _RCLError = _impl.RCLError
 
 
 def stamp_from_ns(ns: int) -> Time:
-    return Time(sec=ns // _NS, nanosec=ns % _NS)
+    return Time(sec=ns // NS_PER_S, nanosec=ns % NS_PER_S)
 
 
 class ImuTemplate:
@@ -118,7 +111,7 @@ def to_status(diagnosis: Diagnosis, name: str) -> DiagnosticStatus:
         level=bytes([int(diagnosis.level)]),
         name=name,
         message=diagnosis.message,
-        hardware_id="cberb",
+        hardware_id=HARDWARE_ID,
         values=[KeyValue(key=k, value=v) for k, v in diagnosis.values],
     )
 

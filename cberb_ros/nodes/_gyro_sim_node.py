@@ -16,6 +16,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from sensor_msgs.msg import Imu
 
+from ..interfaces import GYRO_STATUS_SUFFIX, NS_PER_S, period_ns, status_name
 from ..sensor.diagnostics import diagnose
 from ..sensor.measurement import FmGyroSimulator, Sample
 from ..sensor.profiles import RateProfile
@@ -31,10 +32,9 @@ from ._parameters import PROFILE_SPECS, ParamSpec, common_specs, profile_from
 
 __all__ = ["GyroSimNode"]
 
-_NS = 1_000_000_000
 # A timer this late (or a clock jump this large) restarts the sample clock instead of
 # back-filling every missed sample.
-_MAX_CATCH_UP_NS = _NS // 2
+_MAX_CATCH_UP_NS = NS_PER_S // 2
 _THROTTLE_S = 5.0
 MIN_PUBLISH_RATE_HZ = 1e-9
 
@@ -57,10 +57,6 @@ def _specs() -> list[ParamSpec]:
     ]
 
 
-def _period_ns(rate_hz: float) -> int:
-    return max(1, round(_NS / rate_hz))
-
-
 class GyroSimNode(ConfiguredNode):
     """Simulated CBERB gyroscope. Keyword arguments go to rclpy.node.Node."""
 
@@ -68,9 +64,9 @@ class GyroSimNode(ConfiguredNode):
         super().__init__("gyro_sim", _specs(), **kwargs)
         cfg = self.config
         self._profile: RateProfile = profile_from(cfg)
-        self._period = _period_ns(float(cfg["publish_rate"]))
+        self._period = period_ns(float(cfg["publish_rate"]))
         self._sim = FmGyroSimulator(
-            self.op, self.noise, sample_rate_hz=_NS / self._period, seed=int(cfg["seed"])
+            self.op, self.noise, sample_rate_hz=NS_PER_S / self._period, seed=int(cfg["seed"])
         )
         self._imu = ImuTemplate(str(cfg["frame_id"]), str(cfg["sensitive_axis"]))
         self._freq = Vector3Stamped()
@@ -91,9 +87,9 @@ class GyroSimNode(ConfiguredNode):
         self._sub = self.create_subscription(
             Vector3Stamped, "spin_rate_cmd", self._on_command, COMMAND_QOS
         )
-        self._timer = self.create_timer(self._period / _NS, self._tick)
+        self._timer = self.create_timer(self._period / NS_PER_S, self._tick)
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
-        self._diag_name = f"{self.get_fully_qualified_name()}: CBERB FM gyroscope"
+        self._diag_name = status_name(self.get_fully_qualified_name(), GYRO_STATUS_SUFFIX)
         self._live = True
 
     # Parameters ----------------------------------------------------------------------------
@@ -106,11 +102,11 @@ class GyroSimNode(ConfiguredNode):
         cfg = self.config
         self._sim.retune(op=derived.get("op"), noise=derived.get("noise"))
         if "publish_rate" in changed:
-            self._period = _period_ns(float(cfg["publish_rate"]))
-            self._sim.retune(sample_rate_hz=_NS / self._period)
+            self._period = period_ns(float(cfg["publish_rate"]))
+            self._sim.retune(sample_rate_hz=NS_PER_S / self._period)
             self.destroy_timer(self._timer)
             # The next sample keeps its time; only the spacing after it changes.
-            self._timer = self.create_timer(self._period / _NS, self._tick)
+            self._timer = self.create_timer(self._period / NS_PER_S, self._tick)
         if "profile" in derived:
             self._profile = derived["profile"]
             if "profile" in changed:
@@ -143,7 +139,7 @@ class GyroSimNode(ConfiguredNode):
             return self._command
         if self._profile_t0 is None or stamp_ns < self._profile_t0:
             self._profile_t0 = stamp_ns
-        return self._profile.at((stamp_ns - self._profile_t0) / _NS)
+        return self._profile.at((stamp_ns - self._profile_t0) / NS_PER_S)
 
     # Output --------------------------------------------------------------------------------
     def _tick(self) -> None:
@@ -210,7 +206,7 @@ class GyroSimNode(ConfiguredNode):
                 ("rate_estimate_rad_s", f"{s.rate_estimate_rad_s:.9g}" if s else "nan"),
                 ("sensitive_axis", self._axis),
                 ("frame_id", str(self.config["frame_id"])),
-                ("publish_rate_hz", f"{_NS / self._period:.9g}"),
+                ("publish_rate_hz", f"{NS_PER_S / self._period:.9g}"),
                 ("samples_published", str(self._totals["published"])),
                 ("dropped_commands_total", str(self._totals["dropped"])),
                 ("invalid_estimates_total", str(self._totals["invalid"])),

@@ -18,6 +18,7 @@ from typing import Any
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.parameter import Parameter
 
+from ..interfaces import AXES
 from ..model.errors import ParameterError
 from ..model.parameters import DeviceParameters
 from ..model.reduced import OperatingPoint
@@ -41,7 +42,6 @@ __all__ = [
     "profile_from",
 ]
 
-AXES = ("x", "y", "z")
 DEVICE_NAMES = tuple(f.name for f in dataclasses.fields(DeviceParameters))
 BIAS_NAMES = ("mode_match", "vdc_sense", "vdc_drive", "quality_factor")
 NOISE_NAMES = ("noise", "white_noise_hz_per_sqrt_hz", "drift_hz_per_sqrt_s", "tracker_bandwidth_hz")

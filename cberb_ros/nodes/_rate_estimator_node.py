@@ -24,6 +24,7 @@ from rclpy.qos import qos_profile_parameter_events
 from rclpy.task import Future
 from sensor_msgs.msg import Imu
 
+from ..interfaces import ESTIMATOR_STATUS_SUFFIX, status_name
 from ..sensor.diagnostics import diagnose
 from ..sensor.estimation import RateEstimator
 from ._common import INPUT_QOS, SENSOR_QOS, ConfiguredNode, ImuTemplate, to_status
@@ -82,7 +83,7 @@ class RateEstimatorNode(ConfiguredNode):
             Vector3Stamped, "modal_frequencies", self._on_frequencies, INPUT_QOS
         )
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
-        self._diag_name = f"{self.get_fully_qualified_name()}: CBERB rate estimator"
+        self._diag_name = status_name(self.get_fully_qualified_name(), ESTIMATOR_STATUS_SUFFIX)
 
         self._var = 0.0
         self._var_at: float | None = None

@@ -26,10 +26,10 @@ from cberb_ros.bags.simulate import (
     DEFAULT_START_NS,
     commanded_rates,
     make_simulator,
-    period_ns,
     resimulate,
     simulate_bag,
 )
+from cberb_ros.interfaces import period_ns
 from cberb_ros.sensor import RateEstimator, RateProfile
 
 
