@@ -8,14 +8,19 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Callable
+from typing import Any
 
+from .model.errors import ParameterError
 from .model.modes import MAX_MODES
+from .sensor.settings import Setting
 
 __all__ = [
     "finite_float",
     "mode_count",
     "non_negative_float",
     "positive_float",
+    "setting_value",
     "voltage",
     "whirl_value",
 ]
@@ -80,3 +85,30 @@ def whirl_value(text: str) -> int:
     if number not in (1.0, -1.0):
         raise argparse.ArgumentTypeError(f"{text!r}; allowed: 1 or -1")
     return int(number)
+
+
+def setting_value(setting: Setting, *, high: float | None = None) -> Callable[[str], Any]:
+    """The argparse type of a setting's flag: its kind, then its range (``high`` overrides).
+
+    The message quotes the text as typed, then the setting's own reason.
+    """
+
+    def parse(text: str) -> Any:
+        if setting.kind == "double":
+            value: Any = finite_float(text)
+        elif setting.kind == "integer":
+            try:
+                value = int(text)
+            except ValueError:
+                raise argparse.ArgumentTypeError(
+                    f"{text!r} is not an integer; allowed: {setting.bounds_text()}"
+                ) from None
+        else:
+            value = text
+        try:
+            return setting.check(value, high=high)
+        except ParameterError as exc:
+            raise argparse.ArgumentTypeError(f"{text!r}: {exc}") from None
+
+    parse.__name__ = setting.name
+    return parse

@@ -10,79 +10,71 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from cberb_ros.argtypes import finite_float, non_negative_float, positive_float, voltage
+from cberb_ros.argtypes import non_negative_float, positive_float, setting_value, voltage
 from cberb_ros.bags.config import GYRO_TOPICS, GyroConfig, command_line
 from cberb_ros.bags.errors import BagError
-from cberb_ros.model.parameters import DeviceParameters, parse_overrides
-from cberb_ros.sensor.noise import NoiseSettings
-from cberb_ros.sensor.profiles import RateProfile
+from cberb_ros.sensor.profiles import PROFILE_KINDS
+from cberb_ros.sensor.settings import (
+    GYRO_SIM,
+    Setting,
+    defaults,
+    for_node,
+    parse_assignments,
+    setting,
+)
 
-SIMULATE_PROFILES = ("constant", "step", "sine", "ramp")
+SIMULATE_PROFILES = tuple(k for k in PROFILE_KINDS if k != "none")
+# Settings whose flags ``cberb simulate`` handles itself: the profile and sampling lead the
+# recorded command line, and the biases follow the --mode-match / --vdc-drive rule.
+_LEADING = ("profile", "profile_amplitude", "profile_period", "profile_offset")
+_SAMPLING = ("publish_rate", "seed")
+_BIASES = ("mode_match", "vdc_drive", "vdc_sense")
 
 
 class BagCommandError(BagError):
     """Bad options of a bag subcommand."""
 
 
-# --- argparse types ---------------------------------------------------------------------
+def _flag_settings() -> list[Setting]:
+    """The settings that ``cberb simulate`` takes as flags of their own, in schema order."""
+    return [s for s in for_node(GYRO_SIM) if s.flag]
 
 
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"{text!r} is not an integer; allowed: 0 to 2**31-1"
-        ) from None
-    if not 0 <= value <= 2**31 - 1:
-        raise argparse.ArgumentTypeError(f"{value}; allowed: 0 to 2**31-1")
-    return value
-
-
-def _rate_hz(text: str) -> float:
-    value = positive_float(text)
-    if value > 1e6:
-        raise argparse.ArgumentTypeError(f"{text!r} Hz; allowed: > 0 and <= 1e6 Hz")
-    return value
+def _generic_flag_settings() -> list[Setting]:
+    special = {*_LEADING, *_SAMPLING, *_BIASES}
+    return [s for s in _flag_settings() if s.name not in special]
 
 
 # --- simulate ---------------------------------------------------------------------------
 
 
-def simulate_command_line(args: argparse.Namespace) -> str:
+def simulate_command_line(args: argparse.Namespace, values: Mapping[str, Any]) -> str:
     """The canonical ``cberb simulate`` command line of parsed options (every option given)."""
-    argv = ["cberb", "simulate", "--profile", args.profile]
-    for flag, value in (
-        ("--amplitude", args.amplitude),
-        ("--period", args.period),
-        ("--offset", args.offset),
-        ("--duration", args.duration),
-        ("--rate", args.rate),
-        ("--seed", args.seed),
-    ):
-        argv += [flag, repr(value)]
-    if args.vdc_drive is not None:
-        argv += ["--vdc-drive", repr(args.vdc_drive)]
-    else:
+    argv = ["cberb", "simulate", "--profile", str(values["profile"])]
+    for name in _LEADING[1:]:
+        argv += [setting(name).flag, repr(values[name])]
+    argv += ["--duration", repr(args.duration)]
+    for name in _SAMPLING:
+        argv += [setting(name).flag, repr(values[name])]
+    if values["mode_match"]:
         argv.append("--mode-match")
-    if args.vdc_sense is not None:
-        argv += ["--vdc-sense", repr(args.vdc_sense)]
-    argv += ["--quality-factor", repr(args.quality_factor)]
-    if args.noise:
-        argv += [
-            "--white-noise",
-            repr(args.white_noise),
-            "--drift",
-            repr(args.drift),
-            "--tracker-bandwidth",
-            repr(args.tracker_bandwidth),
-        ]
     else:
-        argv.append("--no-noise")
-    argv += ["--sensitive-axis", args.sensitive_axis, "--frame-id", args.frame_id]
+        argv += ["--vdc-drive", repr(values["vdc_drive"])]
+    if args.vdc_sense is not None:
+        argv += ["--vdc-sense", repr(values["vdc_sense"])]
+    for s in _generic_flag_settings():
+        value = values[s.name]
+        if s.when and not values[s.when]:
+            continue
+        if s.kind == "bool":
+            if not value:
+                argv.append("--no-" + s.flag.removeprefix("--"))
+            continue
+        argv += [s.flag, value if s.kind == "string" else repr(value)]
     for item in args.set:
         argv += ["--set", item]
     if args.start_ns is not None:
@@ -92,42 +84,28 @@ def simulate_command_line(args: argparse.Namespace) -> str:
 
 
 def config_from_args(args: argparse.Namespace) -> GyroConfig:
-    """The simulation configuration of ``cberb simulate`` options."""
+    """The simulation configuration of ``cberb simulate`` options.
+
+    Flags first, then ``--set NAME=VALUE`` (any gyro_sim setting, device fields included).
+    """
     if args.mode_match and args.vdc_drive is not None:
         msg = (
             f"--mode-match chooses the drive bias; --vdc-drive {args.vdc_drive:g} V cannot be "
             "given with it (give --vdc-drive V --vdc-sense V, or --mode-match [--vdc-sense V])"
         )
         raise BagCommandError(msg)
-    defaults = GyroConfig()
-    mode_match = args.vdc_drive is None
-    device = DeviceParameters().with_overrides(parse_overrides(args.set))
-    noise = NoiseSettings(
-        enabled=args.noise,
-        white_noise_hz_per_sqrt_hz=args.white_noise,
-        drift_hz_per_sqrt_s=args.drift,
-        tracker_bandwidth_hz=args.tracker_bandwidth,
-    )
-    profile = RateProfile(
-        kind=args.profile,
-        amplitude_rad_s=args.amplitude,
-        period_s=args.period,
-        offset_rad_s=args.offset,
-    )
-    return GyroConfig(
-        device=device,
-        mode_match=mode_match,
-        vdc_sense=defaults.vdc_sense if args.vdc_sense is None else args.vdc_sense,
-        vdc_drive=defaults.vdc_drive if args.vdc_drive is None else args.vdc_drive,
-        quality_factor=args.quality_factor,
-        noise=noise,
-        publish_rate=args.rate,
-        seed=args.seed,
-        sensitive_axis=args.sensitive_axis,
-        frame_id=args.frame_id,
-        profile=profile,
-        source="simulate",
-        command=simulate_command_line(args),
+    values = defaults(GYRO_SIM)
+    for s in _flag_settings():
+        if s.name not in _BIASES:
+            values[s.name] = getattr(args, s.name)
+    values["mode_match"] = args.vdc_drive is None
+    if args.vdc_drive is not None:
+        values["vdc_drive"] = args.vdc_drive
+    if args.vdc_sense is not None:
+        values["vdc_sense"] = args.vdc_sense
+    values.update(parse_assignments(args.set, GYRO_SIM))
+    return GyroConfig.from_parameters(
+        values, source="simulate", command=simulate_command_line(args, values)
     )
 
 
@@ -333,29 +311,33 @@ def cmd_bag_repair(args: argparse.Namespace) -> dict[str, Any]:
 # --- registration -----------------------------------------------------------------------
 
 
-def register(sub: Any, common: argparse.ArgumentParser) -> None:
-    """Add the bag subcommands to the ``cberb`` parser."""
-    d = GyroConfig()
-    n = NoiseSettings()
+def _help(s: Setting) -> str:
+    unit = f", {s.unit}" if s.unit else ""
+    return f"{s.doc}{unit} ({s.default})"
 
+
+def _metavar(s: Setting) -> str:
+    if s.kind == "integer":
+        return "N"
+    if s.kind == "string":
+        return "TEXT"
+    return s.unit.upper().replace("SQRT(HZ)", "RTHZ").replace("SQRT(S)", "RTS") or "X"
+
+
+def _add_simulate(sub: Any, common: argparse.ArgumentParser) -> None:
     p = sub.add_parser(
         "simulate", parents=[common], help="gyro_sim's model offline, straight into a bag"
     )
-    p.add_argument("--profile", required=True, choices=SIMULATE_PROFILES, help="rate profile")
-    p.add_argument("--amplitude", type=finite_float, default=1.0, metavar="A", help="rad/s (1)")
-    p.add_argument("--period", type=positive_float, default=10.0, metavar="S", help="s (10)")
-    p.add_argument("--offset", type=finite_float, default=0.0, metavar="R", help="rad/s (0)")
+    p.add_argument(
+        "--profile",
+        dest="profile",
+        required=True,
+        choices=SIMULATE_PROFILES,
+        help="rate profile",
+    )
     p.add_argument(
         "--duration", type=positive_float, required=True, metavar="S", help="simulated s"
     )
-    p.add_argument(
-        "--rate",
-        type=_rate_hz,
-        default=d.publish_rate,
-        metavar="HZ",
-        help=f"sample rate, Hz ({d.publish_rate:g})",
-    )
-    p.add_argument("--seed", type=_seed, default=0, metavar="N", help="noise seed (0)")
     p.add_argument("--output", required=True, metavar="DIR", help="bag directory to create")
     p.add_argument(
         "--vdc-drive",
@@ -364,43 +346,39 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
         help="drive bias, V (mismatched; without it the drive bias is matched)",
     )
     p.add_argument(
-        "--vdc-sense", type=voltage, metavar="V", help=f"sense bias, V ({d.vdc_sense:g})"
+        "--vdc-sense",
+        type=voltage,
+        metavar="V",
+        help=f"sense bias, V ({setting('vdc_sense').default:g})",
     )
     p.add_argument(
         "--mode-match",
         action="store_true",
         help="match the drive frequency to the sense frequency (the default)",
     )
-    p.add_argument("--quality-factor", type=positive_float, default=d.quality_factor, metavar="Q")
-    p.add_argument(
-        "--noise",
-        action=argparse.BooleanOptionalAction,
-        default=True,
-        help="tracker noise, lag and drift (--no-noise: the ideal sensor)",
-    )
-    p.add_argument(
-        "--white-noise",
-        type=non_negative_float,
-        default=n.white_noise_hz_per_sqrt_hz,
-        metavar="HZ/RTHZ",
-        help="white frequency noise density per tracker",
-    )
-    p.add_argument(
-        "--drift",
-        type=non_negative_float,
-        default=n.drift_hz_per_sqrt_s,
-        metavar="HZ/RTS",
-        help="common-mode frequency random walk density",
-    )
-    p.add_argument(
-        "--tracker-bandwidth",
-        type=positive_float,
-        default=n.tracker_bandwidth_hz,
-        metavar="HZ",
-        help="tracker -3 dB bandwidth",
-    )
-    p.add_argument("--sensitive-axis", choices=("x", "y", "z"), default=d.sensitive_axis)
-    p.add_argument("--frame-id", default=d.frame_id)
+    # Every other flag of a setting: type, range, default and help from the schema.
+    for s in _flag_settings():
+        if s.name in (*_BIASES, "profile"):
+            continue
+        if s.kind == "bool":
+            p.add_argument(
+                s.flag,
+                dest=s.name,
+                action=argparse.BooleanOptionalAction,
+                default=s.default,
+                help=s.doc,
+            )
+        elif s.choices:
+            p.add_argument(s.flag, dest=s.name, choices=s.choices, default=s.default, help=s.doc)
+        else:
+            p.add_argument(
+                s.flag,
+                dest=s.name,
+                type=setting_value(s, high=s.flag_high),
+                default=s.default,
+                metavar=_metavar(s),
+                help=_help(s),
+            )
     p.add_argument(
         "--start-ns",
         type=int,
@@ -411,6 +389,8 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(handler=_simulate_entry)
 
+
+def _add_replay(sub: Any, common: argparse.ArgumentParser) -> None:
     p = sub.add_parser(
         "replay",
         parents=[common],
@@ -421,6 +401,8 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     p.add_argument("--no-allan", action="store_true", help="skip the Allan deviation")
     p.set_defaults(handler=cmd_replay)
 
+
+def _add_record(sub: Any, common: argparse.ArgumentParser) -> None:
     p = sub.add_parser("record", parents=[common], help="record the gyro topics into a bag")
     p.add_argument("output_dir", metavar="OUTPUT_DIR", help="bag directory to create")
     p.add_argument(
@@ -438,6 +420,8 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress line")
     p.set_defaults(handler=cmd_record)
 
+
+def _add_play(sub: Any, common: argparse.ArgumentParser) -> None:
     p = sub.add_parser("play", parents=[common], help="publish a bag back into ROS (+ /clock)")
     p.add_argument("bag", metavar="BAG", help="bag directory or .mcap file")
     p.add_argument(
@@ -464,6 +448,8 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     )
     p.set_defaults(handler=cmd_play)
 
+
+def _add_bag_repair(sub: Any, common: argparse.ArgumentParser) -> None:
     p = sub.add_parser(
         "bag-repair",
         parents=[common],
@@ -471,6 +457,12 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     )
     p.add_argument("dir", metavar="DIR", help="bag directory")
     p.set_defaults(handler=cmd_bag_repair)
+
+
+def register(sub: Any, common: argparse.ArgumentParser) -> None:
+    """Add the bag subcommands to the ``cberb`` parser."""
+    for add in (_add_simulate, _add_replay, _add_record, _add_play, _add_bag_repair):
+        add(sub, common)
 
 
 def _simulate_entry(args: argparse.Namespace) -> dict[str, Any]:

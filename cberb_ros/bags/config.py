@@ -28,7 +28,6 @@ rebuilt bit for bit.
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import json
 import math
 import shlex
@@ -58,6 +57,7 @@ from cberb_ros.model.reduced import OperatingPoint
 from cberb_ros.sensor.noise import NoiseSettings
 from cberb_ros.sensor.operating import build_operating_point, max_rate_rad_s
 from cberb_ros.sensor.profiles import RateProfile
+from cberb_ros.sensor.settings import DEVICE_NAMES, GYRO_SIM, build, defaults, for_node, setting
 
 # --- custom_data keys ---------------------------------------------------------------------
 KEY_FORMAT = "cberb_ros.format"
@@ -69,7 +69,16 @@ KEY_COMMAND = "cberb_ros.command"
 FORMAT_VERSION = "1"
 SOURCES = ("simulate", "record")
 
-DEVICE_NAMES = tuple(f.name for f in dataclasses.fields(DeviceParameters))
+
+def _default(name: str) -> Any:
+    return setting(name).default
+
+
+def _from_json(name: str, value: Any) -> Any:
+    """JSON has one number type: an integral float stands for an integer setting's value."""
+    if setting(name).kind == "integer" and isinstance(value, float) and value.is_integer():
+        return int(value)
+    return value
 
 
 @dataclass(frozen=True)
@@ -82,15 +91,15 @@ class GyroConfig:
     """
 
     device: DeviceParameters = field(default_factory=DeviceParameters)
-    mode_match: bool = True
-    vdc_sense: float = 5.0
-    vdc_drive: float = 10.0
-    quality_factor: float = 1.0e4
+    mode_match: bool = _default("mode_match")
+    vdc_sense: float = _default("vdc_sense")
+    vdc_drive: float = _default("vdc_drive")
+    quality_factor: float = _default("quality_factor")
     noise: NoiseSettings = field(default_factory=NoiseSettings)
-    publish_rate: float = 200.0
-    seed: int = 0
-    sensitive_axis: str = "x"
-    frame_id: str = "imu_link"
+    publish_rate: float = _default("publish_rate")
+    seed: int = _default("seed")
+    sensitive_axis: str = _default("sensitive_axis")
+    frame_id: str = _default("frame_id")
     profile: RateProfile = field(default_factory=RateProfile)
     version: str = __version__
     source: str = "simulate"
@@ -128,25 +137,10 @@ class GyroConfig:
 
     def parameters(self) -> dict[str, Any]:
         """The gyro_sim parameter set (name -> value) of this configuration."""
-        out: dict[str, Any] = {n: getattr(self.device, n) for n in DEVICE_NAMES}
-        out.update(
-            quality_factor=self.quality_factor,
-            mode_match=self.mode_match,
-            vdc_sense=self.vdc_sense,
-            vdc_drive=self.vdc_drive,
-            noise=self.noise.enabled,
-            white_noise_hz_per_sqrt_hz=self.noise.white_noise_hz_per_sqrt_hz,
-            drift_hz_per_sqrt_s=self.noise.drift_hz_per_sqrt_s,
-            tracker_bandwidth_hz=self.noise.tracker_bandwidth_hz,
-            sensitive_axis=self.sensitive_axis,
-            frame_id=self.frame_id,
-            publish_rate=self.publish_rate,
-            seed=self.seed,
-            profile=self.profile.kind,
-            profile_amplitude=self.profile.amplitude_rad_s,
-            profile_period=self.profile.period_s,
-            profile_offset=self.profile.offset_rad_s,
-        )
+        out: dict[str, Any] = {}
+        for s in for_node(GYRO_SIM):
+            holder = getattr(self, s.part) if s.part else self
+            out[s.name] = getattr(holder, s.attribute)
         return out
 
     @classmethod
@@ -160,42 +154,23 @@ class GyroConfig:
     ) -> GyroConfig:
         """A configuration from gyro_sim parameter values; missing names take the defaults.
 
+        Each value is checked against its setting (type and range), then the device, noise
+        and profile are built from them.
+
         Raises:
             BagError: A value has the wrong type or is out of range.
         """
-        base = cls()
-        d = base.parameters()
-        d.update({k: v for k, v in params.items() if k in d})
+        values = defaults(GYRO_SIM)
+        values.update({k: v for k, v in params.items() if k in values})
         try:
-            device = DeviceParameters(**{n: float(d[n]) for n in DEVICE_NAMES})
-            noise = NoiseSettings(
-                enabled=bool(d["noise"]),
-                white_noise_hz_per_sqrt_hz=float(d["white_noise_hz_per_sqrt_hz"]),
-                drift_hz_per_sqrt_s=float(d["drift_hz_per_sqrt_s"]),
-                tracker_bandwidth_hz=float(d["tracker_bandwidth_hz"]),
-            )
-            profile = RateProfile(
-                kind=str(d["profile"]),
-                amplitude_rad_s=float(d["profile_amplitude"]),
-                period_s=float(d["profile_period"]),
-                offset_rad_s=float(d["profile_offset"]),
-            )
-            seed = d["seed"]
-            if isinstance(seed, bool) or int(seed) != seed or int(seed) < 0:
-                msg = f"seed={seed!r}; allowed: an integer >= 0"
-                raise BagError(msg)
+            checked = {name: setting(name).check(_from_json(name, v)) for name, v in values.items()}
+            parts: dict[str, Any] = {p: build(p, checked) for p in ("device", "noise", "profile")}
+            top: dict[str, Any] = {
+                s.attribute: checked[s.name] for s in for_node(GYRO_SIM) if not s.part
+            }
             return cls(
-                device=device,
-                mode_match=bool(d["mode_match"]),
-                vdc_sense=float(d["vdc_sense"]),
-                vdc_drive=float(d["vdc_drive"]),
-                quality_factor=float(d["quality_factor"]),
-                noise=noise,
-                publish_rate=float(d["publish_rate"]),
-                seed=int(seed),
-                sensitive_axis=str(d["sensitive_axis"]),
-                frame_id=str(d["frame_id"]),
-                profile=profile,
+                **parts,
+                **top,
                 version=version or __version__,
                 source=source,
                 command=command,

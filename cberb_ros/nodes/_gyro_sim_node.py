@@ -20,6 +20,7 @@ from ..interfaces import GYRO_STATUS_SUFFIX, NS_PER_S, period_ns, status_name
 from ..sensor.diagnostics import diagnose
 from ..sensor.measurement import FmGyroSimulator, Sample
 from ..sensor.profiles import RateProfile
+from ..sensor.settings import GYRO_SIM, PROFILE_NAMES
 from ._common import (
     COMMAND_QOS,
     SENSOR_QOS,
@@ -28,7 +29,7 @@ from ._common import (
     stamp_from_ns,
     to_status,
 )
-from ._parameters import PROFILE_SPECS, ParamSpec, common_specs, profile_from
+from ._parameters import ParamSpec, profile_from, specs
 
 __all__ = ["GyroSimNode"]
 
@@ -36,25 +37,10 @@ __all__ = ["GyroSimNode"]
 # back-filling every missed sample.
 _MAX_CATCH_UP_NS = NS_PER_S // 2
 _THROTTLE_S = 5.0
-MIN_PUBLISH_RATE_HZ = 1e-9
 
 
 def _specs() -> list[ParamSpec]:
-    return [
-        *common_specs(),
-        ParamSpec("seed", 0, "seed of the noise generator", low=0, high=2**31 - 1, read_only=True),
-        ParamSpec(
-            "publish_rate",
-            200.0,
-            "sample and publish rate; the timer runs on the node clock (use_sim_time)",
-            unit="Hz",
-            # The timer period is an int64 of nanoseconds: rates below ~1.1e-10 Hz cannot be
-            # timed (rclpy raises, from a parameter callback); 1e-9 Hz is a sample per 32 years.
-            low=MIN_PUBLISH_RATE_HZ,
-            high=10000.0,
-        ),
-        *PROFILE_SPECS,
-    ]
+    return specs(GYRO_SIM)
 
 
 class GyroSimNode(ConfiguredNode):
@@ -94,7 +80,7 @@ class GyroSimNode(ConfiguredNode):
 
     # Parameters ----------------------------------------------------------------------------
     def _validate_extra(self, candidate: Mapping[str, Any], changed: set[str]) -> dict[str, Any]:
-        if changed & {s.name for s in PROFILE_SPECS}:
+        if changed & set(PROFILE_NAMES):
             return {"profile": profile_from(candidate)}
         return {}
 

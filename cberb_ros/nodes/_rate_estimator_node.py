@@ -27,8 +27,9 @@ from sensor_msgs.msg import Imu
 from ..interfaces import ESTIMATOR_STATUS_SUFFIX, status_name
 from ..sensor.diagnostics import diagnose
 from ..sensor.estimation import RateEstimator
+from ..sensor.settings import ESTIMATOR
 from ._common import INPUT_QOS, SENSOR_QOS, ConfiguredNode, ImuTemplate, to_status
-from ._parameters import FOLLOWED_NAMES, ParamSpec, common_specs
+from ._parameters import FOLLOWED_NAMES, ParamSpec, specs
 
 __all__ = ["RateEstimatorNode"]
 
@@ -47,21 +48,7 @@ def _resolve_node_name(name: str, namespace: str) -> str:
 
 
 def _specs() -> list[ParamSpec]:
-    return [
-        *common_specs(),
-        ParamSpec(
-            "follow_simulator",
-            True,
-            "copy the running gyro_sim's live bias, noise and axis parameters",
-            read_only=True,
-        ),
-        ParamSpec(
-            "simulator_node",
-            "gyro_sim",
-            "gyro_sim node to follow: a name relative to this node's namespace, or absolute",
-            read_only=True,
-        ),
-    ]
+    return specs(ESTIMATOR)
 
 
 class RateEstimatorNode(ConfiguredNode):

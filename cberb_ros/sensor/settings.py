@@ -1,0 +1,608 @@
+"""The sensor's settings, described once: name, unit, range, default, live or not, doc.
+
+Every other view derives from ``SETTINGS``: the nodes' parameter descriptors and on-set
+validation (``cberb_ros.nodes._parameters``), the ``cberb simulate`` flags and the command
+line a simulated bag records (``cberb_ros.bags.commands``), the configuration a bag carries
+in its ``custom_data`` (``cberb_ros.bags.config.GyroConfig``), the operating-point keys of
+the diagnostics (``cberb_ros.sensor.diagnostics``) and the parameter tables of README.md and
+docs/nodes.md (``parameter_table``; a test fails when they drift). Nothing here imports ROS,
+so the validation is tested without rclpy.
+
+A setting's ``target`` says where its value goes: ``device.<field>`` (``DeviceParameters``),
+``noise.<field>`` (``NoiseSettings``), ``profile.<field>`` (``RateProfile``) or a plain name
+(a field of the configuration itself). Adding a setting is one entry here, the field of the
+object that uses it, and its test.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from ..interfaces import AXES
+from ..model.errors import ParameterError
+from ..model.parameters import DeviceParameters
+from ..model.reduced import OperatingPoint
+from .noise import NoiseSettings
+from .operating import build_operating_point
+from .profiles import PROFILE_KINDS, RateProfile
+
+__all__ = [
+    "BIAS_NAMES",
+    "DEVICE_NAMES",
+    "ESTIMATOR",
+    "FOLLOWED_NAMES",
+    "GYRO_SIM",
+    "MIN_PUBLISH_RATE_HZ",
+    "NOISE_NAMES",
+    "OP_NAMES",
+    "PROFILE_NAMES",
+    "SETTINGS",
+    "Setting",
+    "build",
+    "check_vdc_drive",
+    "defaults",
+    "device_from",
+    "for_node",
+    "noise_from",
+    "operating_point_from",
+    "parameter_table",
+    "parse_assignments",
+    "profile_from",
+    "setting",
+]
+
+GYRO_SIM = "gyro_sim"
+ESTIMATOR = "rate_estimator"
+BOTH = (GYRO_SIM, ESTIMATOR)
+
+# The timer period is an int64 of nanoseconds: rates below ~1.1e-10 Hz cannot be timed
+# (rclpy raises, from a parameter callback); 1e-9 Hz is a sample per 32 years.
+MIN_PUBLISH_RATE_HZ = 1e-9
+
+Value = float | int | bool | str
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One setting of the sensor.
+
+    Attributes:
+        name: parameter name (ROS parameter, bag key, ``--set`` name).
+        default: default value; its Python type is the setting's kind.
+        doc: one line: what it is.
+        unit: SI unit, "" for none.
+        low, high: inclusive bounds (``low`` exclusive with ``low_open``); None: unbounded.
+        live: applied to a running node; False: read-only, set at start-up.
+        choices: allowed strings of a string setting.
+        target: where the value goes (see the module docstring); "" means ``name``.
+        nodes: the nodes that declare it.
+        followed: rate_estimator copies it from a running gyro_sim.
+        flag: the ``cberb simulate`` flag, "" for none (device fields go through ``--set``).
+        flag_high: ``cberb simulate``'s own upper bound where it differs (offline rates).
+        when: the flag is only written into a command line while this bool setting is true.
+        diag_key: key under which diagnostics report it, "" for none.
+    """
+
+    name: str
+    default: Value
+    doc: str
+    unit: str = ""
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    live: bool = True
+    choices: tuple[str, ...] = ()
+    target: str = ""
+    nodes: tuple[str, ...] = BOTH
+    followed: bool = False
+    flag: str = ""
+    flag_high: float | None = None
+    when: str = ""
+    diag_key: str = ""
+
+    @property
+    def kind(self) -> str:
+        """``bool``, ``integer``, ``double`` or ``string``."""
+        if isinstance(self.default, bool):
+            return "bool"
+        if isinstance(self.default, int):
+            return "integer"
+        if isinstance(self.default, float):
+            return "double"
+        return "string"
+
+    @property
+    def read_only(self) -> bool:
+        return not self.live
+
+    @property
+    def part(self) -> str:
+        """The object the value goes to: ``device``, ``noise``, ``profile`` or "" (config)."""
+        return self.target.split(".", 1)[0] if "." in self.target else ""
+
+    @property
+    def attribute(self) -> str:
+        """The field of that object (or of the configuration) that holds the value."""
+        return self.target.split(".", 1)[1] if "." in self.target else (self.target or self.name)
+
+    # Validation --------------------------------------------------------------------------
+    def bounds_text(self, high: float | None = None) -> str:
+        """The allowed range in words, e.g. ``>= 0 and <= 10``."""
+        hi = self.high if high is None else high
+        parts = []
+        if self.low is not None:
+            parts.append(f"{'>' if self.low_open else '>='} {self.low:g}")
+        if hi is not None:
+            parts.append(f"<= {hi:g}")
+        return " and ".join(parts)
+
+    def check(self, value: Any, *, high: float | None = None) -> Value:
+        """The value as this setting's type, or ParameterError naming it and what is allowed.
+
+        Integers are accepted for a double (and converted); ``high`` overrides the upper
+        bound (``cberb simulate``'s offline rates).
+        """
+        kind = self.kind
+        if kind == "double":
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ParameterError(
+                    f"{self.name}={value!r} is not a number; allowed: a double or an integer"
+                    + (f" in {self.unit}" if self.unit else "")
+                )
+            v = float(value)
+            unit = f" {self.unit}" if self.unit else ""
+            if not math.isfinite(v):
+                raise ParameterError(
+                    f"{self.name}={v!r} is not finite; allowed: a finite number{unit}"
+                )
+            hi = self.high if high is None else high
+            if self.low is not None and (v <= self.low if self.low_open else v < self.low):
+                op = ">" if self.low_open else ">="
+                raise ParameterError(
+                    f"{self.name}={v:g}{unit} is out of range; allowed: {op} {self.low:g}{unit}"
+                )
+            if hi is not None and v > hi:
+                raise ParameterError(
+                    f"{self.name}={v:g}{unit} is out of range; allowed: <= {hi:g}{unit}"
+                )
+            return v
+        if kind == "bool":
+            if not isinstance(value, bool):
+                raise ParameterError(f"{self.name}={value!r} is not a bool; allowed: true or false")
+            return value
+        if kind == "integer":
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ParameterError(
+                    f"{self.name}={value!r} is not an integer; allowed: an integer"
+                )
+            iv = int(value)
+            low = -math.inf if self.low is None else self.low
+            hi = math.inf if self.high is None else self.high
+            if not low <= iv <= hi:
+                raise ParameterError(
+                    f"{self.name}={iv} is out of range; allowed: {low:g} to {hi:g}"
+                )
+            return iv
+        if not isinstance(value, str):
+            raise ParameterError(f"{self.name}={value!r} is not a string; allowed: a string")
+        if self.choices and value not in self.choices:
+            raise ParameterError(f"{self.name}={value!r}; allowed: {', '.join(self.choices)}")
+        return value
+
+    def describe(self) -> str:
+        """The parameter description a ROS user reads (``ros2 param describe``)."""
+        text = self.doc
+        if self.unit:
+            text += f" [{self.unit}]"
+        if self.choices:
+            text += f" (one of: {', '.join(self.choices)})"
+        text += " (read-only: set at start-up)" if self.read_only else " (applied live)"
+        return text
+
+
+def _device_settings() -> list[Setting]:
+    device = DeviceParameters()
+    return [
+        Setting(
+            f.name,
+            float(getattr(device, f.name)),
+            f"device override: {f.metadata['doc']} (DeviceParameters.{f.name}, CLI --set)",
+            unit=f.metadata["unit"],
+            low=0.0,
+            low_open=True,
+            live=False,
+            target=f"device.{f.name}",
+        )
+        for f in dataclasses.fields(DeviceParameters)
+    ]
+
+
+_PULL_IN = "0 <= V < pull-in (34.3 V for Table 1)"
+
+# Declaration order matters: start-up overrides are validated one by one as they are
+# declared, so the device comes before the biases and mode_match before vdc_drive.
+SETTINGS: tuple[Setting, ...] = (
+    *_device_settings(),
+    Setting(
+        "quality_factor",
+        1.0e4,
+        "quality factor Q of every mode (the PLL trackers lock to the undamped frequency; "
+        "Q sets the mechanical bandwidth f / 2Q reported in diagnostics)",
+        low=0.5,
+        low_open=True,
+        live=False,
+        flag="--quality-factor",
+        diag_key="quality_factor",
+    ),
+    Setting(
+        "mode_match",
+        True,
+        "choose the drive bias that matches the drive frequency to the sense frequency at "
+        "vdc_sense; vdc_drive is then not used and refuses changes",
+        followed=True,
+        flag="--mode-match",
+        diag_key="mode_match",
+    ),
+    Setting(
+        "vdc_sense",
+        5.0,
+        f"DC bias of the side (sense) electrode; {_PULL_IN}",
+        unit="V",
+        followed=True,
+        flag="--vdc-sense",
+        diag_key="vdc_sense_v",
+    ),
+    Setting(
+        "vdc_drive",
+        10.0,
+        f"DC bias of the bottom (drive) electrode when mode_match is false; {_PULL_IN}",
+        unit="V",
+        followed=True,
+        flag="--vdc-drive",
+        diag_key="vdc_drive_v",
+    ),
+    Setting(
+        "noise",
+        True,
+        "tracker noise, lag and drift on; false gives the ideal sensor",
+        target="noise.enabled",
+        followed=True,
+        flag="--noise",
+        diag_key="noise",
+    ),
+    Setting(
+        "white_noise_hz_per_sqrt_hz",
+        1.0e-4,
+        "white frequency noise density of each mode's frequency tracker",
+        unit="Hz/sqrt(Hz)",
+        low=0.0,
+        high=10.0,
+        target="noise.white_noise_hz_per_sqrt_hz",
+        followed=True,
+        flag="--white-noise",
+        when="noise",
+    ),
+    Setting(
+        "drift_hz_per_sqrt_s",
+        1.0e-4,
+        "frequency random walk common to both modes (thermal drift; cancels in the split)",
+        unit="Hz/sqrt(s)",
+        low=0.0,
+        high=10.0,
+        target="noise.drift_hz_per_sqrt_s",
+        followed=True,
+        flag="--drift",
+        when="noise",
+    ),
+    Setting(
+        "tracker_bandwidth_hz",
+        50.0,
+        "-3 dB bandwidth of each frequency tracker (lag 1/(2 pi B), noise bandwidth pi B/2)",
+        unit="Hz",
+        low=0.0,
+        low_open=True,
+        high=1.0e5,
+        target="noise.tracker_bandwidth_hz",
+        followed=True,
+        flag="--tracker-bandwidth",
+        when="noise",
+    ),
+    Setting(
+        "sensitive_axis",
+        "x",
+        "axis of the sensor frame the gyroscope measures (REP 103 frame)",
+        choices=AXES,
+        followed=True,
+        flag="--sensitive-axis",
+        diag_key="sensitive_axis",
+    ),
+    Setting(
+        "frame_id",
+        "imu_link",
+        "frame_id of the published headers",
+        flag="--frame-id",
+        diag_key="frame_id",
+    ),
+    Setting(
+        "seed",
+        0,
+        "seed of the noise generator",
+        low=0,
+        high=2**31 - 1,
+        live=False,
+        nodes=(GYRO_SIM,),
+        flag="--seed",
+    ),
+    Setting(
+        "publish_rate",
+        200.0,
+        "sample and publish rate; the timer runs on the node clock (use_sim_time)",
+        unit="Hz",
+        low=MIN_PUBLISH_RATE_HZ,
+        high=10000.0,
+        nodes=(GYRO_SIM,),
+        flag="--rate",
+        flag_high=1.0e6,
+        diag_key="publish_rate_hz",
+    ),
+    Setting(
+        "profile",
+        "none",
+        "built-in rate profile used until a command arrives",
+        choices=PROFILE_KINDS,
+        target="profile.kind",
+        nodes=(GYRO_SIM,),
+        flag="--profile",
+    ),
+    Setting(
+        "profile_amplitude",
+        1.0,
+        "amplitude of the built-in profile",
+        unit="rad/s",
+        target="profile.amplitude_rad_s",
+        nodes=(GYRO_SIM,),
+        flag="--amplitude",
+    ),
+    Setting(
+        "profile_period",
+        10.0,
+        "period of the built-in profile",
+        unit="s",
+        low=0.0,
+        low_open=True,
+        target="profile.period_s",
+        nodes=(GYRO_SIM,),
+        flag="--period",
+    ),
+    Setting(
+        "profile_offset",
+        0.0,
+        "offset added to the built-in profile",
+        unit="rad/s",
+        target="profile.offset_rad_s",
+        nodes=(GYRO_SIM,),
+        flag="--offset",
+    ),
+    Setting(
+        "follow_simulator",
+        True,
+        "copy the running gyro_sim's live bias, noise and axis parameters",
+        live=False,
+        nodes=(ESTIMATOR,),
+    ),
+    Setting(
+        "simulator_node",
+        "gyro_sim",
+        "gyro_sim node to follow: a name relative to this node's namespace, or absolute",
+        live=False,
+        nodes=(ESTIMATOR,),
+    ),
+)
+
+_BY_NAME = {s.name: s for s in SETTINGS}
+
+
+def setting(name: str) -> Setting:
+    """The setting called ``name``, or ParameterError listing the known names."""
+    try:
+        return _BY_NAME[name]
+    except KeyError:
+        raise ParameterError(f"unknown setting {name!r}; allowed: {', '.join(_BY_NAME)}") from None
+
+
+def for_node(node: str) -> tuple[Setting, ...]:
+    """The settings ``node`` declares, in declaration order."""
+    return tuple(s for s in SETTINGS if node in s.nodes)
+
+
+def _names(part: str) -> tuple[str, ...]:
+    return tuple(s.name for s in SETTINGS if s.part == part)
+
+
+DEVICE_NAMES = _names("device")
+NOISE_NAMES = _names("noise")
+PROFILE_NAMES = _names("profile")
+BIAS_NAMES = ("mode_match", "vdc_sense", "vdc_drive", "quality_factor")
+# Everything that changes the operating point (and so must be checked against pull-in).
+OP_NAMES = frozenset((*DEVICE_NAMES, *BIAS_NAMES))
+# What rate_estimator copies from a running gyro_sim: everything live that changes the
+# inversion, its covariance or the axis it is reported on.
+FOLLOWED_NAMES = tuple(s.name for s in SETTINGS if s.followed)
+
+
+def defaults(node: str = GYRO_SIM) -> dict[str, Value]:
+    """Name -> default of every setting ``node`` declares."""
+    return {s.name: s.default for s in for_node(node)}
+
+
+def _converted(s: Setting, value: Any) -> Value:
+    kind = s.kind
+    if kind == "double":
+        return float(value)
+    if kind == "bool":
+        return bool(value)
+    if kind == "integer":
+        return int(value)
+    return str(value)
+
+
+_FACTORIES: dict[str, Any] = {
+    "device": DeviceParameters,
+    "noise": NoiseSettings,
+    "profile": RateProfile,
+}
+
+
+def build(part: str, values: Mapping[str, Any]) -> Any:
+    """The object ``part`` (``device``, ``noise``, ``profile``) built from setting values.
+
+    Raises:
+        ParameterError: a value the object refuses; KeyError: a missing name.
+    """
+    kwargs = {s.attribute: _converted(s, values[s.name]) for s in SETTINGS if s.part == part}
+    return _FACTORIES[part](**kwargs)
+
+
+def device_from(values: Mapping[str, Any]) -> DeviceParameters:
+    device: DeviceParameters = build("device", values)
+    return device
+
+
+def noise_from(values: Mapping[str, Any]) -> NoiseSettings:
+    noise: NoiseSettings = build("noise", values)
+    return noise
+
+
+def profile_from(values: Mapping[str, Any]) -> RateProfile:
+    profile: RateProfile = build("profile", values)
+    return profile
+
+
+def operating_point_from(values: Mapping[str, Any]) -> OperatingPoint:
+    """Validated operating point of setting values (raises PullInError / ParameterError)."""
+    return build_operating_point(
+        device_from(values),
+        vdc_drive=float(values["vdc_drive"]),
+        vdc_sense=float(values["vdc_sense"]),
+        mode_match=bool(values["mode_match"]),
+        quality_factor=float(values["quality_factor"]),
+    )
+
+
+def part_values(obj: Any, part: str) -> dict[str, Value]:
+    """Setting name -> value read back from an object built by ``build(part, ...)``."""
+    return {s.name: getattr(obj, s.attribute) for s in SETTINGS if s.part == part}
+
+
+def check_vdc_drive(
+    config: Mapping[str, Any],
+    changed: Iterable[str],
+    requested: Iterable[str],
+    *,
+    live: bool = True,
+) -> None:
+    """vdc_drive must be a valid bias; while mode_match is true it only changes with it.
+
+    A live change of vdc_drive alone under mode_match would have no effect: it is refused
+    rather than silently ignored. Set together with mode_match (one atomic request, as
+    rate_estimator does when it follows gyro_sim) the value is stored for later, and so is
+    a start-up value (a parameter file dumped from a running node holds both), which is
+    used once mode_match is set to false.
+    """
+    if "vdc_drive" not in changed:
+        return  # unchanged: in use it is checked with the operating point, else it waits
+    # The value itself first: NaN, negative and pull-in are refused for what they are.
+    build_operating_point(
+        device_from(config),
+        vdc_drive=float(config["vdc_drive"]),
+        vdc_sense=0.0,
+        mode_match=False,
+        quality_factor=float(config["quality_factor"]),
+    )
+    if live and config["mode_match"] and "mode_match" not in set(requested):
+        raise ParameterError(
+            f"vdc_drive={float(config['vdc_drive']):g} V is not used while mode_match is true "
+            "(the drive bias is chosen to match the modes); set mode_match to false with it"
+        )
+
+
+# Docs ------------------------------------------------------------------------------------
+def _fmt_default(s: Setting) -> str:
+    v = s.default
+    if isinstance(v, bool):
+        return str(v).lower()
+    if isinstance(v, float):
+        return f"{v:g}"
+    return str(v)
+
+
+def _fmt_range(s: Setting) -> str:
+    if s.choices:
+        return " / ".join(s.choices)
+    return s.bounds_text()
+
+
+def parameter_table(node: str, *, names: Iterable[str] | None = None) -> str:
+    """The Markdown table of ``node``'s parameters (README.md, docs/nodes.md)."""
+    wanted = None if names is None else set(names)
+    rows = [
+        "| name | default | unit | range | live | description |",
+        "|---|---|---|---|---|---|",
+    ]
+    for s in for_node(node):
+        if wanted is not None and s.name not in wanted:
+            continue
+        unit = s.unit.replace("sqrt(", "√(") if s.unit else ""
+        rows.append(
+            f"| `{s.name}` | {_fmt_default(s)} | {unit} | {_fmt_range(s)} | "
+            f"{'yes' if s.live else 'read-only'} | {s.doc.replace('|', '/')} |"
+        )
+    return "\n".join(rows) + "\n"
+
+
+def parse_assignments(items: Iterable[str] | None, node: str = GYRO_SIM) -> dict[str, Value]:
+    """``NAME=VALUE`` strings (the CLI's ``--set``) as checked setting values of ``node``.
+
+    Booleans are ``true``/``false``; numbers as Python reads them.
+
+    Raises:
+        ParameterError: not NAME=VALUE, an unknown name, or a value the setting refuses.
+    """
+    known = {s.name: s for s in for_node(node)}
+    out: dict[str, Value] = {}
+    for item in items or []:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise ParameterError(f"--set {item!r} is not NAME=VALUE")
+        s = known.get(name)
+        if s is None:
+            raise ParameterError(
+                f"unknown setting {name!r} in --set; allowed: {', '.join(sorted(known))}"
+            )
+        out[name] = s.check(_parse_text(s, text.strip()))
+    return out
+
+
+def _parse_text(s: Setting, text: str) -> Any:
+    kind = s.kind
+    try:
+        if kind == "double":
+            return float(text)
+        if kind == "integer":
+            return int(text)
+    except ValueError:
+        allowed = "a number" if kind == "double" else "an integer"
+        unit = f" in {s.unit}" if s.unit else ""
+        raise ParameterError(
+            f"{s.name}={text!r} is not {allowed}; allowed: {allowed}{unit}"
+        ) from None
+    if kind == "bool":
+        if text.lower() not in ("true", "false"):
+            raise ParameterError(f"{s.name}={text!r}; allowed: true or false")
+        return text.lower() == "true"
+    return text
