@@ -18,7 +18,7 @@ RUN_ENV = PATH="$(BIN):$$PATH" \
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 export MPLBACKEND := Agg
 
-.PHONY: setup lint test demo soak bench figures clean distclean
+.PHONY: setup lint test demo soak bench figures docs clean distclean
 
 setup: $(STAMP)
 
@@ -58,3 +58,7 @@ clean:
 
 distclean: clean
 	rm -rf $(VENV)
+
+# Rewrite the tables in README.md and docs/nodes.md that restate code (test/test_docs.py checks).
+docs: setup
+	$(BIN)/python -m cberb_ros.docgen

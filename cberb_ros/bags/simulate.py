@@ -56,7 +56,7 @@ from cberb_ros.interfaces import (
     period_ns,
     status_name,
 )
-from cberb_ros.sensor.diagnostics import diagnose
+from cberb_ros.sensor.diagnostics import diagnose, gyro_sim_values
 from cberb_ros.sensor.estimation import RateEstimator
 from cberb_ros.sensor.measurement import FmGyroSimulator, Measurement
 
@@ -258,17 +258,19 @@ def _diagnostics_payload(
         clamped=counts["clamped"] > 0,
         invalid_estimates=counts["invalid"],
         extra=[
-            ("rate_source", f"profile {config.profile.kind}"),
-            ("command_rad_s", f"{command_rad_s:.9g}"),
-            ("rate_estimate_rad_s", f"{estimate_rad_s:.9g}"),
-            ("sensitive_axis", config.sensitive_axis),
-            ("frame_id", config.frame_id),
-            ("publish_rate_hz", f"{NS_PER_S / period_ns(config.publish_rate):.9g}"),
-            ("samples_published", str(totals["published"])),
-            ("dropped_commands_total", "0"),
-            ("invalid_estimates_total", str(totals["invalid"])),
-            ("clamped_samples_total", str(totals["clamped"])),
-            ("sample_clock_resyncs", "0"),
+            *gyro_sim_values(
+                rate_source=f"profile {config.profile.kind}",
+                command_rad_s=command_rad_s,
+                estimate_rad_s=estimate_rad_s,
+                sensitive_axis=config.sensitive_axis,
+                frame_id=config.frame_id,
+                publish_rate_hz=NS_PER_S / period_ns(config.publish_rate),
+                published=totals["published"],
+                dropped_total=0,
+                invalid_total=totals["invalid"],
+                clamped_total=totals["clamped"],
+                resyncs=0,
+            ),
             ("simulated_by", "cberb simulate"),
         ],
     )

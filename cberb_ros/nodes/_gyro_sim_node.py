@@ -17,7 +17,7 @@ from geometry_msgs.msg import Vector3Stamped
 from sensor_msgs.msg import Imu
 
 from ..interfaces import GYRO_STATUS_SUFFIX, NS_PER_S, period_ns, status_name
-from ..sensor.diagnostics import diagnose
+from ..sensor.diagnostics import diagnose, gyro_sim_values
 from ..sensor.measurement import FmGyroSimulator, Sample
 from ..sensor.profiles import RateProfile
 from ..sensor.settings import GYRO_SIM, PROFILE_NAMES
@@ -186,19 +186,19 @@ class GyroSimNode(ConfiguredNode):
             clamped=self._counts["clamped"] > 0,
             dropped_commands=self._counts["dropped"],
             invalid_estimates=self._counts["invalid"],
-            extra=[
-                ("rate_source", source),
-                ("command_rad_s", f"{self._command:.9g}"),
-                ("rate_estimate_rad_s", f"{s.rate_estimate_rad_s:.9g}" if s else "nan"),
-                ("sensitive_axis", self._axis),
-                ("frame_id", str(self.config["frame_id"])),
-                ("publish_rate_hz", f"{NS_PER_S / self._period:.9g}"),
-                ("samples_published", str(self._totals["published"])),
-                ("dropped_commands_total", str(self._totals["dropped"])),
-                ("invalid_estimates_total", str(self._totals["invalid"])),
-                ("clamped_samples_total", str(self._totals["clamped"])),
-                ("sample_clock_resyncs", str(self._totals["resyncs"])),
-            ],
+            extra=gyro_sim_values(
+                rate_source=source,
+                command_rad_s=self._command,
+                estimate_rad_s=s.rate_estimate_rad_s if s else None,
+                sensitive_axis=self._axis,
+                frame_id=str(self.config["frame_id"]),
+                publish_rate_hz=NS_PER_S / self._period,
+                published=self._totals["published"],
+                dropped_total=self._totals["dropped"],
+                invalid_total=self._totals["invalid"],
+                clamped_total=self._totals["clamped"],
+                resyncs=self._totals["resyncs"],
+            ),
         )
         for k in self._counts:
             self._counts[k] = 0

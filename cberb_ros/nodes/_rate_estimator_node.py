@@ -26,7 +26,7 @@ from sensor_msgs.msg import Imu
 
 from ..interfaces import ESTIMATOR_STATUS_SUFFIX, status_name
 from ..sensor.diagnostics import diagnose
-from ..sensor.estimation import RateEstimator
+from ..sensor.estimation import RateEstimator, VarianceCache
 from ..sensor.settings import ESTIMATOR
 from ._common import INPUT_QOS, SENSOR_QOS, ConfiguredNode, ImuTemplate, to_status
 from ._parameters import FOLLOWED_NAMES, ParamSpec, specs
@@ -35,9 +35,6 @@ __all__ = ["RateEstimatorNode"]
 
 _THROTTLE_S = 5.0
 _SYNC_PERIOD_S = 0.5
-
-
-_VARIANCE_REL = 1e-3
 
 
 def _resolve_node_name(name: str, namespace: str) -> str:
@@ -58,6 +55,7 @@ class RateEstimatorNode(ConfiguredNode):
         super().__init__("rate_estimator", _specs(), **kwargs)
         cfg = self.config
         self._estimator = RateEstimator(self.op, self.noise)
+        self._variance = VarianceCache(self._estimator, measured_rate=True)
         self._imu = ImuTemplate(str(cfg["frame_id"]), str(cfg["sensitive_axis"]))
         self._last_rate = 0.0
         self._dropped = 0
@@ -72,8 +70,6 @@ class RateEstimatorNode(ConfiguredNode):
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
         self._diag_name = status_name(self.get_fully_qualified_name(), ESTIMATOR_STATUS_SUFFIX)
 
-        self._var = 0.0
-        self._var_at: float | None = None
         self._sim_name = _resolve_node_name(str(cfg["simulator_node"]), self.get_namespace())
         self._synced = False
         self._event_seq = 0
@@ -98,7 +94,7 @@ class RateEstimatorNode(ConfiguredNode):
         cfg = self.config
         if "op" in derived or "noise" in derived:
             self._estimator = RateEstimator(self.op, self.noise)
-            self._var_at = None
+            self._variance = VarianceCache(self._estimator, measured_rate=True)
         if changed & {"frame_id", "sensitive_axis"}:
             self._imu = ImuTemplate(str(cfg["frame_id"]), str(cfg["sensitive_axis"]))
         summary = ", ".join(f"{n}={cfg[n]}" for n in sorted(changed))
@@ -177,15 +173,7 @@ class RateEstimatorNode(ConfiguredNode):
                 f"vdc_sense={self.op.vdc_sense:.6g} V"
             )
             return
-        # The variance varies slowly with the rate: refresh it when |rate| has moved by more
-        # than 0.1 % or one standard deviation since it was computed (it costs ~100 us).
-        a = abs(rate)
-        if self._var_at is None or abs(a - self._var_at) > (
-            _VARIANCE_REL * max(a, self._var_at) + math.sqrt(self._var)
-        ):
-            self._var = float(self._estimator.variance_from_pair(lo, hi)[0])
-            self._var_at = a
-        var = self._var
+        var = self._variance.variance(rate, lo, hi)
         self._last_rate = rate
         frame = msg.header.frame_id or str(self.config["frame_id"])
         self._pub.publish(self._imu.fill(msg.header.stamp, self._last_rate, var, frame))

@@ -18,6 +18,7 @@ from ..model.reduced import OperatingPoint
 from .estimation import RateEstimator
 from .noise import NoiseSettings
 from .operating import NEAR_INSTABILITY_FRACTION, instability_onset_rad_s, max_rate_rad_s
+from .settings import setting
 
 __all__ = [
     "MATCHED_RATE_RAD_S",
@@ -28,6 +29,7 @@ __all__ = [
     "Diagnosis",
     "OperatingPointSummary",
     "diagnose",
+    "gyro_sim_values",
     "summarize",
 ]
 
@@ -110,6 +112,45 @@ def _fmt(value: float) -> str:
     return f"{value:.9g}"
 
 
+def _key(name: str) -> str:
+    """The diagnostics key of a setting (the schema names it once)."""
+    return setting(name).diag_key
+
+
+def _flag(value: bool) -> str:
+    return str(bool(value)).lower()
+
+
+def gyro_sim_values(
+    *,
+    rate_source: str,
+    command_rad_s: float,
+    estimate_rad_s: float | None,
+    sensitive_axis: str,
+    frame_id: str,
+    publish_rate_hz: float,
+    published: int,
+    dropped_total: int,
+    invalid_total: int,
+    clamped_total: int,
+    resyncs: int,
+) -> list[tuple[str, str]]:
+    """gyro_sim's own diagnostics keys beyond ``diagnose``'s, for the node and ``simulate``."""
+    return [
+        ("rate_source", rate_source),
+        ("command_rad_s", _fmt(command_rad_s)),
+        ("rate_estimate_rad_s", "nan" if estimate_rad_s is None else _fmt(estimate_rad_s)),
+        (_key("sensitive_axis"), sensitive_axis),
+        (_key("frame_id"), frame_id),
+        (_key("publish_rate"), _fmt(publish_rate_hz)),
+        ("samples_published", str(int(published))),
+        ("dropped_commands_total", str(int(dropped_total))),
+        ("invalid_estimates_total", str(int(invalid_total))),
+        ("clamped_samples_total", str(int(clamped_total))),
+        ("sample_clock_resyncs", str(int(resyncs))),
+    ]
+
+
 def diagnose(
     op: OperatingPoint,
     rate_rad_s: float,
@@ -177,9 +218,9 @@ def diagnose(
     values: list[tuple[str, str]] = [
         ("regime", regime),
         ("rate_rad_s", _fmt(rate)),
-        ("vdc_drive_v", _fmt(op.vdc_drive)),
-        ("vdc_sense_v", _fmt(op.vdc_sense)),
-        ("mode_match", str(bool(mode_match)).lower()),
+        (_key("vdc_drive"), _fmt(op.vdc_drive)),
+        (_key("vdc_sense"), _fmt(op.vdc_sense)),
+        (_key("mode_match"), _flag(mode_match)),
         ("lower_hz", _fmt(float(sweep.lower_hz))),
         ("upper_hz", _fmt(float(sweep.upper_hz))),
         ("split_hz", _fmt(float(sweep.split_hz))),
@@ -194,8 +235,8 @@ def diagnose(
         ("pull_in_margin_sense", _fmt(s.pull_in_margin_sense)),
         ("instability_onset_rad_s", _fmt(s.instability_onset_rad_s)),
         ("max_rate_rad_s", _fmt(s.max_rate_rad_s)),
-        ("quality_factor", _fmt(s.quality_factor)),
-        ("noise", str(noise.enabled).lower()),
+        (_key("quality_factor"), _fmt(s.quality_factor)),
+        (_key("noise"), _flag(noise.enabled)),
         ("frequency_stddev_hz", _fmt(noise.frequency_std_hz)),
         ("clamped", str(bool(clamped)).lower()),
         ("dropped_commands", str(int(dropped_commands))),

@@ -16,7 +16,13 @@ from ..model.inversion import invert_rate_scalar, invert_rate_unchecked
 from ..model.reduced import OperatingPoint
 from .noise import NoiseSettings
 
-__all__ = ["FLOOR_SIGMAS", "RateEstimator", "VARIANCE_FLOOR_RAD2_S2"]
+__all__ = [
+    "FLOOR_SIGMAS",
+    "VARIANCE_REFRESH_REL",
+    "RateEstimator",
+    "VARIANCE_FLOOR_RAD2_S2",
+    "VarianceCache",
+]
 
 # A split this many standard deviations below the zero-rate split still reads as rate 0.
 FLOOR_SIGMAS = 6.0
@@ -29,6 +35,8 @@ _MEAN_REL = 5e-4
 # Smallest variance published: REP 145 reads a zero covariance as "unknown", and a filter
 # must never be handed an infinitely certain measurement.
 VARIANCE_FLOOR_RAD2_S2 = 1e-12
+# The per-sample paths recompute the variance after this relative change of |rate|.
+VARIANCE_REFRESH_REL = 1e-3
 
 
 class RateEstimator:
@@ -124,3 +132,35 @@ class RateEstimator:
                 np.where(np.isfinite(var), var, VARIANCE_FLOOR_RAD2_S2), VARIANCE_FLOOR_RAD2_S2
             )
         )
+
+
+class VarianceCache:
+    """The estimate's variance on a per-sample path, recomputed only when |rate| has moved.
+
+    One rule for both nodes: recompute when |rate| differs from the |rate| of the last
+    computation by more than ``VARIANCE_REFRESH_REL`` of the larger of the two, plus a
+    slack for the spread of the rate itself. The variance varies slowly with the rate and
+    costs ~100 us to propagate, so this keeps it within ~0.2 % at a fraction of the cost.
+
+    Args:
+        estimator: the estimator whose variance is cached.
+        measured_rate: True where the rate is itself an estimate (rate_estimator): its jitter
+            of one standard deviation is not a change of rate, so the slack is one standard
+            deviation; False for the exact rate the simulator applies (no slack).
+    """
+
+    def __init__(self, estimator: RateEstimator, *, measured_rate: bool) -> None:
+        self.estimator = estimator
+        self._measured = measured_rate
+        self._var = 0.0
+        self._at: float | None = None
+
+    def variance(self, rate_rad_s: float, lower_hz: float, upper_hz: float) -> float:
+        """Variance (rad^2/s^2) at this rate, whose pair is (lower_hz, upper_hz)."""
+        a = abs(rate_rad_s)
+        at = self._at
+        slack = self._var**0.5 if self._measured else 0.0
+        if at is None or abs(a - at) > VARIANCE_REFRESH_REL * max(a, at) + slack:
+            self._var = float(self.estimator.variance_from_pair(lower_hz, upper_hz)[0])
+            self._at = a
+        return self._var

@@ -19,7 +19,7 @@ from ..model.errors import ParameterError
 from ..model.gyroscopic import coupled_frequencies, whirl_sign
 from ..model.parameters import check_finite
 from ..model.reduced import OperatingPoint
-from .estimation import RateEstimator
+from .estimation import RateEstimator, VarianceCache
 from .noise import NoiseSettings
 from .operating import max_rate_rad_s
 
@@ -27,7 +27,6 @@ __all__ = ["FmGyroSimulator", "Measurement", "Sample"]
 
 _BLOCK = 1024  # rows of random numbers drawn at a time by ``step``
 _COLUMNS = 3  # white noise of the lower-mode tracker, of the upper-mode tracker, drift
-_VARIANCE_REL = 1e-3  # step() refreshes the predicted variance after this relative rate change
 
 
 class Sample(NamedTuple):
@@ -118,8 +117,6 @@ class FmGyroSimulator:
         self._last_true: tuple[float, float, int, float] = (0.0, 0.0, 0, 0.0)
         self._last_applied: tuple[float, bool] = (0.0, False)
         self._ideal: Sample | None = None
-        self._var = 0.0
-        self._var_at: float | None = None
         self._op = op
         self._noise = noise if noise is not None else NoiseSettings()
         self._fs = check_finite("sample_rate_hz", sample_rate_hz, unit="Hz", positive=True)
@@ -129,6 +126,7 @@ class FmGyroSimulator:
     def _configure(self) -> None:
         n = self._noise
         self._estimator = RateEstimator(self._op, n)
+        self._variance = VarianceCache(self._estimator, measured_rate=False)
         self._max_rate = max_rate_rad_s(self._op)
         phi = n.pole(self._fs)
         self._phi = phi
@@ -136,7 +134,6 @@ class FmGyroSimulator:
         self._noise_gain = math.sqrt(max(0.0, 1.0 - phi * phi)) * n.frequency_std_hz
         self._drift_step = n.drift_hz_per_sqrt_s * math.sqrt(1.0 / self._fs)
         self._last_rate = None
-        self._var_at = None
 
     def retune(
         self,
@@ -214,9 +211,9 @@ class FmGyroSimulator:
     def step(self, rate_rad_s: float) -> Sample:
         """One sample at this rate (rad/s); cheap when the rate repeats.
 
-        The predicted variance is refreshed when |rate| has moved by more than 0.1 % since
-        it was last computed (it varies slowly), so it may differ from ``simulate``'s by that
-        much; frequencies, whirl and estimate are the same bit for bit.
+        The predicted variance is refreshed by ``VarianceCache``'s rule (when |rate| has moved
+        by more than 0.1 % since it was last computed), so it may differ from ``simulate``'s
+        by about that much; frequencies, whirl and estimate are the same bit for bit.
         """
         rate = float(rate_rad_s)
         if rate != self._last_rate:
@@ -224,13 +221,8 @@ class FmGyroSimulator:
             sweep = coupled_frequencies(self._op, r)
             base = int(whirl_sign(self._op, r)[0])
             f_lo, f_hi = float(sweep.lower_hz[0]), float(sweep.upper_hz[0])
-            a = abs(float(r[0]))
-            if self._var_at is None or abs(a - self._var_at) > _VARIANCE_REL * max(a, self._var_at):
-                self._var = float(
-                    self._estimator.variance_from_pair(sweep.lower_hz, sweep.upper_hz)[0]
-                )
-                self._var_at = a
-            self._last_true = (f_lo, f_hi, base, self._var)
+            var = self._variance.variance(float(r[0]), f_lo, f_hi)
+            self._last_true = (f_lo, f_hi, base, var)
             self._last_rate = rate
             self._last_applied = (float(r[0]), bool(cl[0]))
             self._ideal = None

@@ -66,6 +66,11 @@ MIN_PUBLISH_RATE_HZ = 1e-9
 Value = float | int | bool | str
 
 
+def _num(x: float) -> str:
+    """A bound as written: integers in full (2147483647), other numbers in %g."""
+    return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f"{x:g}"
+
+
 @dataclass(frozen=True)
 class Setting:
     """One setting of the sensor.
@@ -85,6 +90,7 @@ class Setting:
         flag_high: ``cberb simulate``'s own upper bound where it differs (offline rates).
         when: the flag is only written into a command line while this bool setting is true.
         diag_key: key under which diagnostics report it, "" for none.
+        notes: what a user needs beyond the doc line (docs/nodes.md).
     """
 
     name: str
@@ -103,6 +109,7 @@ class Setting:
     flag_high: float | None = None
     when: str = ""
     diag_key: str = ""
+    notes: str = ""
 
     @property
     def kind(self) -> str:
@@ -135,9 +142,9 @@ class Setting:
         hi = self.high if high is None else high
         parts = []
         if self.low is not None:
-            parts.append(f"{'>' if self.low_open else '>='} {self.low:g}")
+            parts.append(f"{'>' if self.low_open else '>='} {_num(self.low)}")
         if hi is not None:
-            parts.append(f"<= {hi:g}")
+            parts.append(f"<= {_num(hi)}")
         return " and ".join(parts)
 
     def check(self, value: Any, *, high: float | None = None) -> Value:
@@ -184,7 +191,7 @@ class Setting:
             hi = math.inf if self.high is None else self.high
             if not low <= iv <= hi:
                 raise ParameterError(
-                    f"{self.name}={iv} is out of range; allowed: {low:g} to {hi:g}"
+                    f"{self.name}={iv} is out of range; allowed: {_num(low)} to {_num(hi)}"
                 )
             return iv
         if not isinstance(value, str):
@@ -216,6 +223,7 @@ def _device_settings() -> list[Setting]:
             low_open=True,
             live=False,
             target=f"device.{f.name}",
+            notes="checked against the device's physical bounds and pull-in at start-up",
         )
         for f in dataclasses.fields(DeviceParameters)
     ]
@@ -237,6 +245,7 @@ SETTINGS: tuple[Setting, ...] = (
         live=False,
         flag="--quality-factor",
         diag_key="quality_factor",
+        notes="PLL trackers lock to the undamped frequency; Q only appears in diagnostics",
     ),
     Setting(
         "mode_match",
@@ -246,6 +255,10 @@ SETTINGS: tuple[Setting, ...] = (
         followed=True,
         flag="--mode-match",
         diag_key="mode_match",
+        notes=(
+            "drive bias chosen so that drive and sense frequencies match at `vdc_sense` (12.21 V at"
+            " 5 V)"
+        ),
     ),
     Setting(
         "vdc_sense",
@@ -255,6 +268,10 @@ SETTINGS: tuple[Setting, ...] = (
         followed=True,
         flag="--vdc-sense",
         diag_key="vdc_sense_v",
+        notes=(
+            'refused below 0 V and at or beyond pull-in (34.31 V, Table 1), with "pull-in" in the '
+            "reason for that"
+        ),
     ),
     Setting(
         "vdc_drive",
@@ -264,6 +281,10 @@ SETTINGS: tuple[Setting, ...] = (
         followed=True,
         flag="--vdc-drive",
         diag_key="vdc_drive_v",
+        notes=(
+            "used when `mode_match` is false; a change alone while `mode_match` is true is refused "
+            "(set it together with `mode_match`)"
+        ),
     ),
     Setting(
         "noise",
@@ -273,6 +294,7 @@ SETTINGS: tuple[Setting, ...] = (
         followed=True,
         flag="--noise",
         diag_key="noise",
+        notes="false: ideal sensor (exact frequencies, no lag, no noise, no drift)",
     ),
     Setting(
         "white_noise_hz_per_sqrt_hz",
@@ -310,6 +332,7 @@ SETTINGS: tuple[Setting, ...] = (
         followed=True,
         flag="--tracker-bandwidth",
         when="noise",
+        notes="tracker lag 1/(2πB); per-tracker std = density × √(πB/2)",
     ),
     Setting(
         "sensitive_axis",
@@ -319,6 +342,7 @@ SETTINGS: tuple[Setting, ...] = (
         followed=True,
         flag="--sensitive-axis",
         diag_key="sensitive_axis",
+        notes="axis of the command read and of the Imu field written",
     ),
     Setting(
         "frame_id",
@@ -336,6 +360,7 @@ SETTINGS: tuple[Setting, ...] = (
         live=False,
         nodes=(GYRO_SIM,),
         flag="--seed",
+        notes="same seed, same noise",
     ),
     Setting(
         "publish_rate",
@@ -348,6 +373,10 @@ SETTINGS: tuple[Setting, ...] = (
         flag="--rate",
         flag_high=1.0e6,
         diag_key="publish_rate_hz",
+        notes=(
+            "sample rate too (the timer period is an int64 of ns); `cberb simulate --rate` allows "
+            "up to 1e6 Hz offline"
+        ),
     ),
     Setting(
         "profile",
@@ -357,6 +386,10 @@ SETTINGS: tuple[Setting, ...] = (
         target="profile.kind",
         nodes=(GYRO_SIM,),
         flag="--profile",
+        notes=(
+            "runs until the first valid command; changing it hands control back to the profile "
+            "(time restarts at 0)"
+        ),
     ),
     Setting(
         "profile_amplitude",
@@ -366,6 +399,7 @@ SETTINGS: tuple[Setting, ...] = (
         target="profile.amplitude_rad_s",
         nodes=(GYRO_SIM,),
         flag="--amplitude",
+        notes="rate = offset + amplitude × shape",
     ),
     Setting(
         "profile_period",
@@ -377,6 +411,7 @@ SETTINGS: tuple[Setting, ...] = (
         target="profile.period_s",
         nodes=(GYRO_SIM,),
         flag="--period",
+        notes="step: 0 then 1 each half period; sine; ramp: sawtooth 0 → 1; at least 1e-9 s",
     ),
     Setting(
         "profile_offset",
@@ -386,6 +421,7 @@ SETTINGS: tuple[Setting, ...] = (
         target="profile.offset_rad_s",
         nodes=(GYRO_SIM,),
         flag="--offset",
+        notes="|offset| + |amplitude| must be finite",
     ),
     Setting(
         "follow_simulator",
@@ -393,6 +429,7 @@ SETTINGS: tuple[Setting, ...] = (
         "copy the running gyro_sim's live bias, noise and axis parameters",
         live=False,
         nodes=(ESTIMATOR,),
+        notes="copies the simulator's live bias, noise and axis changes via `/parameter_events`",
     ),
     Setting(
         "simulator_node",
@@ -400,6 +437,7 @@ SETTINGS: tuple[Setting, ...] = (
         "gyro_sim node to follow: a name relative to this node's namespace, or absolute",
         live=False,
         nodes=(ESTIMATOR,),
+        notes="a relative name resolves in rate_estimator's namespace",
     ),
 )
 
@@ -542,25 +580,60 @@ def _fmt_default(s: Setting) -> str:
 
 def _fmt_range(s: Setting) -> str:
     if s.choices:
-        return " / ".join(s.choices)
-    return s.bounds_text()
+        return ", ".join(s.choices)
+    if s.kind == "bool":
+        return "true, false"
+    return s.bounds_text() or "any finite" if s.kind != "string" else "string"
 
 
-def parameter_table(node: str, *, names: Iterable[str] | None = None) -> str:
-    """The Markdown table of ``node``'s parameters (README.md, docs/nodes.md)."""
-    wanted = None if names is None else set(names)
-    rows = [
-        "| name | default | unit | range | live | description |",
-        "|---|---|---|---|---|---|",
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|")
+
+
+def _row(s: Setting, name: str, default: str, detailed: bool) -> str:
+    nodes = ", ".join(s.nodes)
+    cells = [
+        name,
+        nodes,
+        default,
+        s.unit,
+        _fmt_range(s),
+        "yes" if s.live else "read-only",
+        _cell(s.doc),
     ]
-    for s in for_node(node):
-        if wanted is not None and s.name not in wanted:
+    if detailed:
+        cells.append(_cell(s.notes))
+    return "| " + " | ".join(cells) + " |"
+
+
+def parameter_table(*, detailed: bool = False) -> str:
+    """The Markdown table of both nodes' parameters, generated from ``SETTINGS``.
+
+    README.md carries the short form (the device fields on one row), docs/nodes.md the
+    detailed one (every device field, and the notes column); a test fails when either
+    differs from this.
+    """
+    head = ["name", "nodes", "default", "unit", "range", "live", "description"]
+    if detailed:
+        head.append("notes")
+    rows = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    device = [s for s in SETTINGS if s.part == "device"]
+    for s in SETTINGS:
+        if s.part == "device" and not detailed:
+            if s is device[0]:
+                names = ", ".join(f"`{d.name}`" for d in device)
+                first = Setting(
+                    "device",
+                    0.0,
+                    "device overrides: the DeviceParameters fields (CLI --set), SI",
+                    unit="SI",
+                    low=0.0,
+                    low_open=True,
+                    live=False,
+                )
+                rows.append(_row(first, names, "Table 1", detailed))
             continue
-        unit = s.unit.replace("sqrt(", "√(") if s.unit else ""
-        rows.append(
-            f"| `{s.name}` | {_fmt_default(s)} | {unit} | {_fmt_range(s)} | "
-            f"{'yes' if s.live else 'read-only'} | {s.doc.replace('|', '/')} |"
-        )
+        rows.append(_row(s, f"`{s.name}`", _fmt_default(s), detailed))
     return "\n".join(rows) + "\n"
 
 
