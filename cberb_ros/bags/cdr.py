@@ -20,7 +20,6 @@ that do not share one layout (big-endian CDR, mixed lengths).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cache
 from typing import Any, NamedTuple
@@ -29,15 +28,13 @@ import numpy as np
 import numpy.typing as npt
 
 from cberb_ros.bags.errors import BagError
+from cberb_ros.bags.payloads import Payloads, as_matrix
 from cberb_ros.interfaces import IMU, NS_PER_S, VECTOR3_STAMPED
 
 CDR_LE_HEADER = b"\x00\x01\x00\x00"
 _INT32_MIN, _INT32_MAX = -(2**31), 2**31 - 1
 _VECTOR3_F64 = 3
 _IMU_F64 = 4 + 9 + 3 + 9 + 3 + 9
-
-Payloads = Sequence[bytes | bytearray | memoryview] | npt.NDArray[np.uint8]
-"""Messages of one topic: a sequence of byte strings or an ``(N, size)`` uint8 array."""
 
 
 class Vector3StampedBatch(NamedTuple):
@@ -249,27 +246,12 @@ def _encode(
     return out
 
 
-def _as_matrix(payloads: Payloads) -> npt.NDArray[np.uint8] | None:
-    """The payloads as one ``(N, size)`` array, or None when their lengths differ."""
-    if isinstance(payloads, np.ndarray):
-        if payloads.ndim != 2 or payloads.dtype != np.uint8:
-            msg = f"payload array must be (N, size) uint8, got {payloads.dtype} {payloads.shape}"
-            raise BagError(msg)
-        return payloads
-    sizes = set(map(len, payloads))
-    if len(sizes) > 1:
-        return None
-    size = sizes.pop() if sizes else 0
-    blob = b"".join(payloads)
-    return np.frombuffer(blob, np.uint8).reshape(len(payloads), size)
-
-
 def _decode(
     payloads: Payloads, n_f64: int, msgtype: str
 ) -> tuple[npt.NDArray[np.int64], str, npt.NDArray[np.float64]]:
     if len(payloads) == 0:
         return np.zeros(0, np.int64), "", np.zeros((0, n_f64), np.float64)
-    mat = _as_matrix(payloads)
+    mat = as_matrix(payloads)
     if mat is None or mat.shape[1] < 16 or bytes(mat[0, :4]) != CDR_LE_HEADER:
         return _decode_per_message(payloads, n_f64, msgtype)
     fid_len = int(mat[0, 12:16].view("<u4")[0])
