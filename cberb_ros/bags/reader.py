@@ -14,17 +14,9 @@ import numpy.typing as npt
 import yaml
 
 from cberb_ros.bags.errors import BagError
-from cberb_ros.bags.mcapfile import (
-    ChannelMessages,
-    McapChannel,
-    McapScan,
-    McapSummary,
-    order_by_time,
-    probe_mcap,
-    read_indexed,
-    read_summary,
-    scan_messages,
-)
+from cberb_ros.bags.mcap_indexed import McapSummary, read_indexed, read_summary
+from cberb_ros.bags.mcap_records import ChannelMessages, McapChannel, order_by_time
+from cberb_ros.bags.mcap_scan import McapScan, probe_mcap, scan_messages
 from cberb_ros.bags.metadata import (
     METADATA_FILE,
     QosProfile,

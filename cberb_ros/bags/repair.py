@@ -14,13 +14,9 @@ import yaml
 from mcap.records import Channel, Message, Metadata, Schema
 
 from cberb_ros.bags.errors import BagError
-from cberb_ros.bags.mcapfile import (
-    McapScan,
-    McapStreamWriter,
-    McapSummary,
-    probe_mcap,
-    read_summary,
-)
+from cberb_ros.bags.mcap_indexed import McapSummary, read_summary
+from cberb_ros.bags.mcap_scan import McapScan, probe_mcap
+from cberb_ros.bags.mcap_writer import McapStreamWriter
 from cberb_ros.bags.metadata import (
     METADATA_FILE,
     BagMetadata,

@@ -45,7 +45,7 @@ from cberb_ros.bags.config import (
     GyroConfig,
 )
 from cberb_ros.bags.errors import BagError
-from cberb_ros.bags.mcapfile import DEFAULT_CHUNK_SIZE_BYTES
+from cberb_ros.bags.mcap_writer import DEFAULT_CHUNK_SIZE_BYTES
 from cberb_ros.bags.metadata import RELIABLE_QOS
 from cberb_ros.bags.writer import BagWriter
 from cberb_ros.interfaces import (

@@ -14,7 +14,7 @@ import numpy.typing as npt
 from cberb_ros import __version__
 from cberb_ros.bags.cdr import typestore
 from cberb_ros.bags.errors import BagError
-from cberb_ros.bags.mcapfile import DEFAULT_CHUNK_SIZE_BYTES, BytesLike, McapStreamWriter
+from cberb_ros.bags.mcap_writer import DEFAULT_CHUNK_SIZE_BYTES, McapStreamWriter
 from cberb_ros.bags.metadata import (
     RELIABLE_QOS,
     BagMetadata,
@@ -23,6 +23,7 @@ from cberb_ros.bags.metadata import (
     dump_qos,
     write_metadata,
 )
+from cberb_ros.bags.payloads import BytesLike
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""MCAP files: a streaming bulk writer, an indexed bulk reader and a tolerant scanner.
+"""Chunked, indexed MCAP writer for bulk batches of messages.
 
 The writer builds Message records for a whole batch in one numpy operation and emits a
 Chunk (plus its Message Index records) each time roughly ``chunk_size_bytes`` of records
@@ -6,11 +6,6 @@ are pending, flushing the file after every chunk. A process killed mid-recording
 therefore loses at most the pending chunk; everything before it is complete records.
 Structural records (header, schema, channel, summary, footer) are serialised with the
 ``mcap`` package's record classes.
-
-Readers: :func:`read_indexed` uses the summary's chunk indexes and each chunk's Message
-Index to slice payloads out without a per-record parse; :class:`McapScan` walks records
-with ``mcap.stream_reader.StreamReader`` and stops cleanly at the first incomplete or
-broken record, which is how truncated files are recovered.
 """
 
 from __future__ import annotations
@@ -18,7 +13,7 @@ from __future__ import annotations
 import struct
 import zlib
 from collections import defaultdict
-from collections.abc import Collection, Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO
@@ -27,34 +22,26 @@ import numpy as np
 import numpy.typing as npt
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
-from mcap.reader import make_reader
 from mcap.records import (
     Channel,
-    Chunk,
     ChunkIndex,
     DataEnd,
     Footer,
     Header,
-    Message,
     Metadata,
     MetadataIndex,
     Schema,
     Statistics,
     SummaryOffset,
 )
-from mcap.stream_reader import StreamReader, breakup_chunk
 
 from cberb_ros.bags.errors import BagError
+from cberb_ros.bags.mcap_records import INDEX_HEAD, MAGIC, MESSAGE_HEAD
+from cberb_ros.bags.payloads import BytesLike, as_matrix
 
-MAGIC = b"\x89MCAP0\r\n"
 DEFAULT_CHUNK_SIZE_BYTES = 64 * 1024
-_FOOTER_BYTES = 1 + 8 + 20  # opcode, length, summary_start, summary_offset_start, crc
-_MESSAGE_HEAD = 1 + 8 + 2 + 4 + 8 + 8  # opcode, length, channel, sequence, log, publish
 _CHUNK_HEAD = struct.Struct("<BQQQQII")  # opcode, length, start, end, size, crc, len('')
-_INDEX_HEAD = struct.Struct("<BQHI")
 _U64_MAX = 2**64 - 1
-
-BytesLike = bytes | bytearray | memoryview
 
 
 def _message_dtype(payload_bytes: int) -> np.dtype[np.void]:
@@ -64,7 +51,7 @@ def _message_dtype(payload_bytes: int) -> np.dtype[np.void]:
             "names": ["op", "length", "channel_id", "sequence", "log_time", "publish_time"],
             "formats": ["u1", "<u8", "<u2", "<u4", "<u8", "<u8"],
             "offsets": [0, 1, 9, 11, 15, 23],
-            "itemsize": _MESSAGE_HEAD + payload_bytes,
+            "itemsize": MESSAGE_HEAD + payload_bytes,
         }
     )
 
@@ -235,7 +222,7 @@ class McapStreamWriter:
             msg = f"log_time_ns {times.min()} is negative; MCAP times are unsigned"
             raise BagError(msg)
         times = times.astype(np.uint64)
-        matrix = _fixed_matrix(payloads)
+        matrix = as_matrix(payloads)
         seq = (self._sequence[channel_id] + np.arange(n, dtype=np.uint64)) & 0xFFFFFFFF
         self._sequence[channel_id] = int(seq[-1] + 1) & 0xFFFFFFFF
         if matrix is not None:
@@ -247,17 +234,17 @@ class McapStreamWriter:
             rec["sequence"] = seq
             rec["log_time"] = times
             rec["publish_time"] = times
-            flat = rec.view(np.uint8).reshape(n, _MESSAGE_HEAD + size)
-            flat[:, _MESSAGE_HEAD:] = matrix
+            flat = rec.view(np.uint8).reshape(n, MESSAGE_HEAD + size)
+            flat[:, MESSAGE_HEAD:] = matrix
             blob = flat.reshape(-1).data
-            offsets = np.arange(n + 1, dtype=np.uint64) * np.uint64(_MESSAGE_HEAD + size)
+            offsets = np.arange(n + 1, dtype=np.uint64) * np.uint64(MESSAGE_HEAD + size)
         else:
             parts: list[BytesLike] = []
             pack = struct.Struct("<BQHIQQ").pack
             for data, t, s in zip(payloads, times.tolist(), seq.tolist(), strict=True):
                 parts += (pack(Opcode.MESSAGE, 22 + len(data), channel_id, s, t, t), data)
             blob = memoryview(b"".join(parts))
-            sizes = np.fromiter((len(p) for p in payloads), np.uint64, n) + _MESSAGE_HEAD
+            sizes = np.fromiter((len(p) for p in payloads), np.uint64, n) + MESSAGE_HEAD
             offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.uint64)
         self._count(channel_id, n, int(times.min()), int(times.max()))
         self._add_bulk(channel_id, times, offsets, blob)
@@ -299,9 +286,7 @@ class McapStreamWriter:
                 entries = entries[np.argsort(entries[:, 0], kind="stable")]
             offsets[cid] = self._pos
             body = np.ascontiguousarray(entries, dtype="<u8").tobytes()
-            self._write(
-                _INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 6 + len(body), cid, len(body)) + body
-            )
+            self._write(INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 6 + len(body), cid, len(body)) + body)
         self._file.flush()
         self._chunk_indexes.append(
             ChunkIndex(
@@ -428,340 +413,3 @@ class McapStreamWriter:
     def _write(self, data: BytesLike) -> None:
         self._file.write(data)
         self._pos += len(data)
-
-
-def _fixed_matrix(payloads: Sequence[BytesLike] | npt.NDArray[np.uint8]) -> Any:
-    """Payloads as an ``(N, size)`` uint8 array, or None if their sizes differ."""
-    if isinstance(payloads, np.ndarray):
-        if payloads.ndim != 2 or payloads.dtype != np.uint8:
-            msg = f"payload array must be (N, size) uint8, got {payloads.dtype} {payloads.shape}"
-            raise BagError(msg)
-        return payloads
-    sizes = set(map(len, payloads))
-    if len(sizes) != 1:
-        return None
-    return np.frombuffer(b"".join(payloads), np.uint8).reshape(len(payloads), sizes.pop())
-
-
-# --- reading ----------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class McapChannel:
-    """A channel with its schema, as found in one file."""
-
-    id: int
-    topic: str
-    message_encoding: str
-    metadata: Mapping[str, str]
-    schema_name: str
-    schema_encoding: str
-    schema_data: bytes
-
-
-@dataclass(frozen=True)
-class ChannelMessages:
-    """Messages of one channel, ordered by log time."""
-
-    log_time_ns: npt.NDArray[np.int64]
-    payloads: list[bytes]
-
-
-def probe_mcap(path: Path) -> bool:
-    """True if ``path`` is a complete MCAP file, False if it is a truncated one.
-
-    A file that is empty or shorter than the magic but agrees with it counts as truncated.
-
-    Raises:
-        BagError: The file cannot be read or does not start with the MCAP magic.
-    """
-    try:
-        with path.open("rb") as f:
-            head = f.read(len(MAGIC))
-            size = f.seek(0, 2)
-            if head != MAGIC[: len(head)]:
-                msg = f"{path}: not an MCAP file (starts with {head!r}, expected {MAGIC!r})"
-                raise BagError(msg)
-            if size < 2 * len(MAGIC) + _FOOTER_BYTES:
-                return False
-            f.seek(size - len(MAGIC) - _FOOTER_BYTES)
-            tail = f.read()
-    except OSError as exc:
-        msg = f"{path}: cannot read: {exc.strerror or exc}"
-        raise BagError(msg) from None
-    return tail[-len(MAGIC) :] == MAGIC and tail[:9] == struct.pack("<BQ", Opcode.FOOTER, 20)
-
-
-def _channels_from(
-    schemas: Mapping[int, Schema], channels: Mapping[int, Channel]
-) -> dict[int, McapChannel]:
-    out = {}
-    for cid, ch in channels.items():
-        schema = schemas.get(ch.schema_id)
-        out[cid] = McapChannel(
-            id=cid,
-            topic=ch.topic,
-            message_encoding=ch.message_encoding,
-            metadata=dict(ch.metadata),
-            schema_name=schema.name if schema else "",
-            schema_encoding=schema.encoding if schema else "",
-            schema_data=bytes(schema.data) if schema else b"",
-        )
-    return out
-
-
-@dataclass
-class McapSummary:
-    """Summary section of a complete file."""
-
-    channels: dict[int, McapChannel]
-    channel_message_counts: dict[int, int]
-    message_start_ns: int
-    message_end_ns: int
-    chunk_indexes: list[ChunkIndex]
-    indexed: bool
-    metadata: dict[str, dict[str, str]]
-
-
-def read_summary(path: Path) -> McapSummary | None:
-    """Summary of a complete file, or None when it has none usable for bulk reading.
-
-    Raises:
-        BagError: The summary is corrupt.
-    """
-    try:
-        with path.open("rb") as f:
-            reader = make_reader(f)
-            summary = reader.get_summary()
-            if summary is None or summary.statistics is None:
-                return None
-            metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-    except Exception as exc:  # the mcap reader raises assorted errors on bad input
-        msg = f"{path}: corrupt MCAP summary: {type(exc).__name__}: {exc}"
-        raise BagError(msg) from None
-    stats = summary.statistics
-    indexed = bool(summary.chunk_indexes) or stats.message_count == 0
-    return McapSummary(
-        channels=_channels_from(summary.schemas, summary.channels),
-        channel_message_counts=dict(stats.channel_message_counts),
-        message_start_ns=stats.message_start_time,
-        message_end_ns=stats.message_end_time,
-        chunk_indexes=sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset),
-        indexed=indexed,
-        metadata=metadata,
-    )
-
-
-def _decompress(path: Path, compression: str, data: bytes, size: int) -> bytes:
-    if compression == "":
-        return data
-    try:
-        if compression == "zstd":
-            import zstandard
-
-            return bytes(zstandard.decompress(data, max_output_size=size))
-        if compression == "lz4":
-            import lz4.frame  # type: ignore[import-untyped]
-
-            return bytes(lz4.frame.decompress(data))
-    except ImportError:
-        pass
-    except Exception as exc:  # the codecs raise their own error types
-        msg = f"{path}: cannot decompress {compression} chunk: {exc}"
-        raise BagError(msg) from None
-    msg = f"{path}: unsupported chunk compression {compression!r} (supported: '', zstd, lz4)"
-    raise BagError(msg)
-
-
-_BYTES_1_9 = np.arange(1, 9)
-_BYTES_9_11 = np.arange(9, 11)
-_BYTES_15_23 = np.arange(15, 23)
-
-
-def read_indexed(
-    path: Path, summary: McapSummary, channel_ids: Collection[int]
-) -> dict[int, ChannelMessages]:
-    """Bulk-read the given channels of a complete, chunk-indexed file.
-
-    Raises:
-        BagError: A chunk or message index is inconsistent with the records.
-    """
-    wanted = set(channel_ids)
-    times: dict[int, list[npt.NDArray[np.int64]]] = {c: [] for c in wanted}
-    payloads: dict[int, list[bytes]] = {c: [] for c in wanted}
-    with path.open("rb") as f:
-        for ci in summary.chunk_indexes:
-            cids = wanted.intersection(ci.message_index_offsets)
-            if not cids:
-                continue
-            f.seek(ci.chunk_start_offset)
-            buf = f.read(ci.chunk_length + ci.message_index_length)
-            data = _chunk_records(path, ci, buf)
-            u8 = np.frombuffer(data, np.uint8)
-            for cid in cids:
-                rel = ci.message_index_offsets[cid] - ci.chunk_start_offset
-                op, _, index_cid, nbytes = _INDEX_HEAD.unpack_from(buf, rel)
-                if op != Opcode.MESSAGE_INDEX or index_cid != cid or nbytes % 16:
-                    msg = f"{path}: bad message index at byte {ci.message_index_offsets[cid]}"
-                    raise BagError(msg)
-                pairs = np.frombuffer(buf, "<u8", nbytes // 8, rel + _INDEX_HEAD.size)
-                offs = pairs[1::2].astype(np.int64)
-                t, chunk_payloads = _slice_messages(path, data, u8, offs, cid)
-                times[cid].append(t)
-                payloads[cid].extend(chunk_payloads)
-    return {
-        cid: order_by_time(
-            np.concatenate(times[cid]) if times[cid] else np.zeros(0, np.int64), payloads[cid]
-        )
-        for cid in wanted
-    }
-
-
-def _chunk_records(path: Path, ci: ChunkIndex, buf: bytes) -> bytes:
-    if len(buf) < 41 or buf[0] != Opcode.CHUNK:
-        msg = f"{path}: no chunk record at byte {ci.chunk_start_offset}"
-        raise BagError(msg)
-    usize, crc, clen = struct.unpack_from("<QII", buf, 25)
-    start = 41 + clen
-    compression = buf[41:start].decode()
-    (size,) = struct.unpack_from("<Q", buf, start)
-    raw = buf[start + 8 : start + 8 + size]
-    data = _decompress(path, compression, raw, usize)
-    if len(raw) != size or len(data) != usize or (crc and zlib.crc32(data) != crc):
-        msg = f"{path}: chunk at byte {ci.chunk_start_offset} is corrupt (size or CRC mismatch)"
-        raise BagError(msg)
-    return data
-
-
-def _slice_messages(
-    path: Path, data: bytes, u8: npt.NDArray[np.uint8], offs: npt.NDArray[np.int64], cid: int
-) -> tuple[npt.NDArray[np.int64], list[bytes]]:
-    """Log times and payloads of the Message records at ``offs`` inside chunk ``data``."""
-    if offs.size == 0:
-        return np.zeros(0, np.int64), []
-    if offs.min() < 0 or offs.max() + _MESSAGE_HEAD > len(data):
-        msg = f"{path}: message index points outside its chunk"
-        raise BagError(msg)
-    lengths = u8[offs[:, None] + _BYTES_1_9].view("<u8")[:, 0].astype(np.int64)
-    channel = u8[offs[:, None] + _BYTES_9_11].view("<u2")[:, 0]
-    ends = offs + 9 + lengths
-    if (
-        np.any(u8[offs] != Opcode.MESSAGE)
-        or np.any(channel != cid)
-        or np.any(lengths < 22)
-        or ends.max() > len(data)
-    ):
-        msg = f"{path}: message index of channel {cid} does not match the chunk's records"
-        raise BagError(msg)
-    log = u8[offs[:, None] + _BYTES_15_23].view("<u8")[:, 0].astype(np.int64)
-    starts = (offs + _MESSAGE_HEAD).tolist()
-    return log, [data[s:e] for s, e in zip(starts, ends.tolist(), strict=True)]
-
-
-def order_by_time(log: npt.NDArray[np.int64], payloads: list[bytes]) -> ChannelMessages:
-    """Stable sort by log time, skipped when already ordered (the usual case)."""
-    if log.size > 1 and np.any(np.diff(log) < 0):
-        order = np.argsort(log, kind="stable")
-        return ChannelMessages(log[order], [payloads[i] for i in order.tolist()])
-    return ChannelMessages(log, payloads)
-
-
-class McapScan:
-    """Walk the records of a possibly truncated file; stop at the first broken record.
-
-    Iterating yields Schema, Channel, Message and Metadata records in file order (chunk
-    contents only once the whole chunk is intact). Afterwards ``complete`` tells whether
-    the footer was reached, ``valid_bytes`` where the last intact record ends and
-    ``error`` why the walk stopped early.
-    """
-
-    def __init__(self, path: Path) -> None:
-        self.path = path
-        self.complete = False
-        self.valid_bytes = 0
-        self.file_size = 0
-        self.error = ""
-
-    def __iter__(self) -> Iterator[Schema | Channel | Message | Metadata]:
-        """Records in file order."""
-        try:
-            with self.path.open("rb") as f:
-                self.file_size = f.seek(0, 2)
-                f.seek(0)
-                head = f.read(len(MAGIC))
-                if head != MAGIC[: len(head)]:
-                    msg = f"{self.path}: not an MCAP file (starts with {head!r})"
-                    raise BagError(msg)
-                if len(head) < len(MAGIC):
-                    self.error = f"file ends inside the magic ({self.file_size} bytes)"
-                    return
-                f.seek(0)
-                yield from self._walk(f)
-        except OSError as exc:
-            msg = f"{self.path}: cannot read: {exc.strerror or exc}"
-            raise BagError(msg) from None
-
-    def _walk(self, f: BinaryIO) -> Iterator[Schema | Channel | Message | Metadata]:
-        reader = StreamReader(f, emit_chunks=True, record_size_limit=max(self.file_size, 1))
-        records = reader.records
-        in_summary = False
-        while True:
-            try:
-                record = next(records)
-                inner = (
-                    breakup_chunk(record, validate_crc=True)
-                    if isinstance(record, Chunk)
-                    else [record]
-                )
-            except StopIteration:
-                return
-            except Exception as exc:  # EndOfFile, struct.error, CRC and codec errors alike
-                detail = f"{type(exc).__name__}: {exc}".rstrip(": ")
-                self.error = f"incomplete or broken record at byte {self.valid_bytes} ({detail})"
-                return
-            self.valid_bytes = f.tell()
-            if isinstance(record, DataEnd):
-                in_summary = True  # schemas/channels after this point are repeats
-            elif isinstance(record, Footer):
-                self.complete = True
-            for item in inner:
-                if isinstance(item, Message | Metadata) or (
-                    not in_summary and isinstance(item, Schema | Channel)
-                ):
-                    yield item
-
-
-def scan_messages(
-    path: Path, topics: Collection[str] | None = None
-) -> tuple[McapScan, dict[int, McapChannel], dict[int, ChannelMessages], dict[str, dict[str, str]]]:
-    """Everything intact in a (possibly truncated) file, grouped by channel.
-
-    Returns:
-        The finished scan, channels, messages of the wanted topics, metadata records.
-    """
-    scan = McapScan(path)
-    schemas: dict[int, Schema] = {}
-    channels: dict[int, Channel] = {}
-    times: dict[int, list[int]] = defaultdict(list)
-    payloads: dict[int, list[bytes]] = defaultdict(list)
-    metadata: dict[str, dict[str, str]] = {}
-    keep: dict[int, bool] = {}
-    for record in scan:
-        if isinstance(record, Message):
-            cid = record.channel_id
-            if keep.get(cid, False):
-                times[cid].append(record.log_time)
-                payloads[cid].append(record.data)
-        elif isinstance(record, Schema):
-            schemas[record.id] = record
-        elif isinstance(record, Channel):
-            channels[record.id] = record
-            keep[record.id] = topics is None or record.topic in topics
-        elif isinstance(record, Metadata):
-            metadata[record.name] = dict(record.metadata)
-    messages = {
-        cid: order_by_time(np.array(times[cid], dtype=np.int64), payloads[cid])
-        for cid, wanted in keep.items()
-        if wanted
-    }
-    return scan, _channels_from(schemas, channels), messages, metadata
