@@ -7,8 +7,7 @@ operating point the bag carries (``GyroConfig.from_custom_data``). It then compa
 * the offline estimate with each recorded online estimate (``/rate_estimate`` and
   ``/imu/data_raw``, matched by header stamp): same code path, so they must be identical;
 * both with the commanded rate: ``/spin_rate_cmd`` held from one command to the next
-  (by header stamp), or else the bag's built-in profile (its start taken from the
-  diagnostics' ``profile_t0_ns`` when gyro_sim reports it, else fitted to the estimate);
+  (by header stamp), or else the bag's built-in profile, its start fitted to the estimate;
 * latencies from stamps, and the Allan deviation of the rate error (allantools).
 
 A truncated bag is replayed as far as it can be read; the result says how much.
@@ -26,7 +25,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from cberb_ros.bags.cdr import decode_imu, decode_vector3_stamped, typestore
+from cberb_ros.bags.cdr import decode_imu, decode_vector3_stamped
 from cberb_ros.bags.config import (
     DIAGNOSTICS,
     GYRO_TOPICS,
@@ -39,7 +38,7 @@ from cberb_ros.bags.config import (
     operating_point_summary,
 )
 from cberb_ros.bags.errors import BagError
-from cberb_ros.bags.reader import BagReader, RawMessages
+from cberb_ros.bags.reader import BagReader
 from cberb_ros.sensor.estimation import RateEstimator
 from cberb_ros.sensor.operating import max_rate_rad_s
 
@@ -220,26 +219,6 @@ def allan_deviation(error: FloatArray, rate_hz: float) -> dict[str, Any] | None:
     }
 
 
-def _profile_t0_from_diagnostics(raw: RawMessages | None) -> int | None:
-    """gyro_sim's ``profile_t0_ns`` diagnostic value, if it reports one."""
-    if raw is None or len(raw) == 0:
-        return None
-    store = typestore()
-    for payload in raw.payloads:
-        try:
-            msg = store.deserialize_cdr(payload, TOPIC_TYPES[DIAGNOSTICS])
-        except Exception:  # a foreign or damaged diagnostics message: skip it
-            continue
-        for status in msg.status:
-            for kv in status.values:
-                if kv.key == "profile_t0_ns":
-                    try:
-                        return int(kv.value)
-                    except ValueError:
-                        return None
-    return None
-
-
 def fit_profile_t0(config: GyroConfig, stamp_ns: IntArray, estimate: FloatArray) -> int:
     """Start of the bag's periodic profile that best explains the estimate (least squares)."""
     profile = config.profile
@@ -300,11 +279,7 @@ def replay_bag(path: str | Path, *, allan: bool = True) -> ReplayResult:
         truncated = reader.truncated
         truncation = [str(t) for t in reader.truncations]
         recovered = reader.recovered_message_count
-        diag_raw = None
-        diag_topic = names[DIAGNOSTICS]
-        if names[SPIN_RATE_CMD] is None and diag_topic is not None:
-            diag_raw = reader.read_messages([diag_topic])[diag_topic]
-    messages_read = sum(len(r) for r in raw.values()) + (len(diag_raw) if diag_raw else 0)
+    messages_read = sum(len(r) for r in raw.values())
 
     op = config.operating_point()
     axis = config.axis_index
@@ -353,10 +328,7 @@ def replay_bag(path: str | Path, *, allan: bool = True) -> ReplayResult:
             command = np.zeros(offline.stamp_ns.size)
             source = "profile none (rate 0)"
         elif offline.stamp_ns.size:
-            t0 = _profile_t0_from_diagnostics(diag_raw)
-            if t0 is not None:
-                source = f"profile {kind} (start from diagnostics)"
-            elif kind == "constant":
+            if kind == "constant":
                 t0 = t0_ns
                 source = "profile constant"
             else:
