@@ -12,7 +12,8 @@ import pytest
 
 from cberb_ros import cli
 from cberb_ros.bags.config import GyroConfig
-from cberb_ros.bags.replay import error_stats, replay_bag, tracking_lag_s
+from cberb_ros.bags.replay import replay_bag
+from cberb_ros.bags.replay_metrics import error_stats, tracking_lag_s
 from cberb_ros.bags.simulate import simulate_bag
 from cberb_ros.sensor import NoiseSettings, RateProfile
 

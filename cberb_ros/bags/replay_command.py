@@ -1,0 +1,90 @@
+"""The commanded rate a replay scores against, on the stamps of the frequencies.
+
+A bag with ``/spin_rate_cmd`` gives the command directly: each command holds until the next
+one (by header stamp). A live recording of a profile-driven gyro_sim has no command topic,
+so the bag's own profile stands in for it; the recording starts somewhere in the node's
+stream, so the profile's start is fitted to the offline estimate by least squares (which
+absorbs the tracker lag).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from cberb_ros.bags.cdr import decode_vector3_stamped
+from cberb_ros.bags.config import GyroConfig
+from cberb_ros.bags.reader import RawMessages
+from cberb_ros.interfaces import NS_PER_S, SPIN_RATE_CMD
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+
+
+def commanded_rate(
+    config: GyroConfig,
+    stamp_ns: IntArray,
+    estimate: FloatArray,
+    commands: RawMessages | None,
+) -> tuple[FloatArray | None, str]:
+    """The commanded rate on ``stamp_ns`` and where it comes from (``command_source``).
+
+    Args:
+        config: The bag's configuration (profile, sensitive axis, source).
+        stamp_ns: Stamps of the frequency pairs.
+        estimate: Offline estimate on those stamps (NaN where invalid), for the profile fit.
+        commands: The bag's ``/spin_rate_cmd`` messages, or None when it has no such topic.
+
+    Returns:
+        The command (None when there is none to compare with) and its source: ``/spin_rate_cmd``,
+        ``profile ...`` or ``none``.
+    """
+    if commands is not None and len(commands):
+        return held_commands(commands, stamp_ns, config.axis_index), SPIN_RATE_CMD
+    if config.source == "record" or commands is None:
+        kind = config.profile.kind
+        if kind == "none":
+            return np.zeros(stamp_ns.size), "profile none (rate 0)"
+        if stamp_ns.size:
+            if kind == "constant":
+                t0 = int(stamp_ns[0])
+                source = "profile constant"
+            else:
+                t0 = fit_profile_t0(config, stamp_ns, estimate)
+                source = f"profile {kind} (start fitted to the estimate; lag absorbed)"
+            return config.profile((stamp_ns - t0) / NS_PER_S), source
+    return None, "none"
+
+
+def held_commands(commands: RawMessages, stamp_ns: IntArray, axis: int) -> FloatArray:
+    """Each command held until the next one (by header stamp); NaN before the first."""
+    cmds = decode_vector3_stamped(commands.payloads)
+    order = np.argsort(cmds.stamp_ns, kind="stable")
+    cs, cv = cmds.stamp_ns[order], cmds.xyz[order, axis]
+    idx = np.searchsorted(cs, stamp_ns, side="right") - 1
+    return np.where(idx >= 0, cv[np.maximum(idx, 0)], np.nan)
+
+
+def fit_profile_t0(config: GyroConfig, stamp_ns: IntArray, estimate: FloatArray) -> int:
+    """Start of the bag's periodic profile that best explains the estimate (least squares)."""
+    profile = config.profile
+    period_ns = profile.period_s * NS_PER_S
+    ok = np.isfinite(estimate)
+    s, e = stamp_ns[ok], estimate[ok]
+    step = max(1, s.size // 20_000)
+    s, e = s[::step], e[::step]
+    rel = (s - s[0]).astype(np.float64)
+
+    def sse(offsets_ns: FloatArray) -> FloatArray:
+        t = (rel[None, :] + offsets_ns[:, None]) / NS_PER_S
+        return np.asarray(np.sum((profile(t) - e[None, :]) ** 2, axis=1))
+
+    coarse = np.linspace(0.0, period_ns, 512, endpoint=False)
+    best = np.concatenate([sse(chunk) for chunk in np.array_split(coarse, 16)])
+    c = coarse[int(np.argmin(best))]
+    fine = c + np.linspace(-period_ns / 512, period_ns / 512, 257)
+    offset = fine[int(np.argmin(sse(fine)))]
+    return int(s[0] - round(offset))
+
+
+__all__ = ["commanded_rate", "fit_profile_t0", "held_commands"]

@@ -1,0 +1,232 @@
+"""Scores of a replay: errors against the command, tracking lag, latencies, Allan deviation.
+
+The array functions (:func:`error_stats`, :func:`tracking_lag_s`, :func:`allan_deviation`,
+:func:`latency_stats`) work on plain rate signals; :func:`replay_metrics` applies them to a
+replay's offline and online estimates and returns the metric sections of the
+``cberb replay --json`` object (layout in docs/bags.md).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from cberb_ros.bags.config import GyroConfig
+from cberb_ros.interfaces import NS_PER_S
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+# The tracking lag is searched up to this long (and a quarter of the record).
+MAX_LAG_S = 1.0
+
+
+@dataclass(frozen=True)
+class Series:
+    """A rate signal on header stamps."""
+
+    stamp_ns: IntArray
+    rate_rad_s: FloatArray
+    log_time_ns: IntArray
+
+
+def error_stats(estimate: FloatArray, reference: FloatArray) -> dict[str, Any]:
+    """RMS, bias, standard deviation, maximum and scale-factor error of ``estimate``.
+
+    The scale-factor error is ``k - 1`` of the least-squares fit ``estimate = k ref + b``;
+    when the reference does not vary (a constant command) it is ``mean(estimate) / ref - 1``
+    (None at zero rate), and then it includes the bias.
+    """
+    ok = np.isfinite(estimate) & np.isfinite(reference)
+    e = estimate[ok] - reference[ok]
+    n = int(e.size)
+    if n == 0:
+        return {
+            "n": 0,
+            "rms_rad_s": None,
+            "bias_rad_s": None,
+            "std_rad_s": None,
+            "max_abs_error_rad_s": None,
+            "scale_factor_error": None,
+        }
+    ref = reference[ok]
+    est = estimate[ok]
+    ref_c = ref - ref.mean()
+    var = float(np.dot(ref_c, ref_c))
+    scale: float | None
+    if var > 1e-12 * n * max(1.0, float(np.abs(ref).max()) ** 2):
+        scale = float(np.dot(ref_c, est - est.mean()) / var) - 1.0
+    elif abs(float(ref.mean())) > 0:
+        scale = float(est.mean() / ref.mean()) - 1.0
+    else:
+        scale = None
+    return {
+        "n": n,
+        "rms_rad_s": float(np.sqrt(np.mean(e * e))),
+        "bias_rad_s": float(e.mean()),
+        "std_rad_s": float(e.std()),
+        "max_abs_error_rad_s": float(np.abs(e).max()),
+        "scale_factor_error": scale,
+    }
+
+
+def latency_stats(delay_ns: IntArray) -> dict[str, Any] | None:
+    """Count, mean, median, 99th percentile and maximum of delays (s); None without any."""
+    if delay_ns.size == 0:
+        return None
+    d = delay_ns.astype(np.float64) / NS_PER_S
+    return {
+        "n": int(d.size),
+        "mean_s": float(d.mean()),
+        "median_s": float(np.median(d)),
+        "p99_s": float(np.percentile(d, 99)),
+        "max_s": float(d.max()),
+    }
+
+
+def tracking_lag_s(command: FloatArray, estimate: FloatArray, period_s: float) -> float | None:
+    """Delay of the estimate behind the command (s): the shift with the least mean square.
+
+    Mean of (estimate[i] - command[i - k])^2 over the overlap, for k = 0 .. min(MAX_LAG_S,
+    a quarter of the record) samples (cross-correlation by FFT), refined by a parabola
+    through the three best shifts. None when the command does not vary or is too short.
+    """
+    ok = np.isfinite(command) & np.isfinite(estimate)
+    c = command[ok]
+    e = estimate[ok]
+    n = c.size
+    if n < 16 or float(np.ptp(c)) <= 1e-12 * max(1.0, float(np.abs(c).max())):
+        return None
+    max_lag = max(2, int(min(MAX_LAG_S / period_s, n // 4)))
+    size = 1 << math.ceil(math.log2(2 * n))
+    xc = np.fft.irfft(np.fft.rfft(e, size) * np.conj(np.fft.rfft(c, size)), size)[: max_lag + 1]
+    k = np.arange(max_lag + 1)
+    e2 = np.concatenate([[0.0], np.cumsum(e * e)])
+    c2 = np.concatenate([[0.0], np.cumsum(c * c)])
+    mse = ((e2[n] - e2[k]) + c2[n - k] - 2.0 * xc) / (n - k)
+    best = int(np.argmin(mse))
+    frac = 0.0
+    if 0 < best < max_lag:
+        y0, y1, y2 = mse[best - 1], mse[best], mse[best + 1]
+        den = y0 - 2 * y1 + y2
+        frac = float(0.5 * (y0 - y2) / den) if den > 0 else 0.0
+    return (best + frac) * period_s
+
+
+def allan_deviation(error: FloatArray, rate_hz: float) -> dict[str, Any] | None:
+    """Overlapping Allan deviation (octave taus) of a rate error sampled at ``rate_hz``."""
+    import allantools
+
+    e = error[np.isfinite(error)]
+    if e.size < 8:
+        return None
+    taus, adev, _err, count = allantools.oadev(e, rate=rate_hz, data_type="freq", taus="octave")
+    return {
+        "tau_s": [float(t) for t in taus],
+        "adev_rad_s": [float(a) for a in adev],
+        "count": [int(c) for c in count],
+    }
+
+
+def match_stamps(a: IntArray, b: IntArray) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]:
+    """Indices of equal stamps in ``a`` and ``b`` (first occurrence of each)."""
+    _, ia, ib = np.intersect1d(a, b, assume_unique=False, return_indices=True)
+    return ia, ib
+
+
+def replay_metrics(
+    config: GyroConfig,
+    offline: Series,
+    valid: npt.NDArray[np.bool_],
+    online: dict[str, Series],
+    online_topic: str | None,
+    command: FloatArray | None,
+    allan: bool,
+) -> dict[str, Any]:
+    """The ``offline_vs_online``, ``errors``, ``latency`` and ``allan`` sections of a replay.
+
+    Args:
+        config: The bag's configuration (publish rate when the stamps give no period).
+        offline: The offline inversion on the frequency stamps (NaN where invalid).
+        valid: Samples the inversion accepted.
+        online: Recorded online estimates, by topic.
+        online_topic: The online estimate scored against the command, if any.
+        command: Commanded rate on the offline stamps, or None.
+        allan: Whether to compute the Allan deviation.
+    """
+    out: dict[str, Any] = {}
+    # Offline against each recorded online estimate: same code path, so identical.
+    agreement: dict[str, Any] = {}
+    for topic, series in online.items():
+        ia, ib = match_stamps(offline.stamp_ns, series.stamp_ns)
+        ia_ok = valid[ia]
+        a, b = offline.rate_rad_s[ia[ia_ok]], series.rate_rad_s[ib[ia_ok]]
+        diff = np.abs(a - b)
+        agreement[topic] = {
+            "messages": int(series.stamp_ns.size),
+            "matched": int(ia_ok.sum()),
+            "unmatched": int(series.stamp_ns.size - ia_ok.sum()),
+            "identical": bool(a.size == series.stamp_ns.size and np.array_equal(a, b)),
+            "max_abs_diff_rad_s": float(diff.max()) if diff.size else None,
+        }
+    out["offline_vs_online"] = agreement
+
+    errors: dict[str, Any] = {}
+    period_s = sample_period_s(offline.stamp_ns, config)
+    if command is not None:
+        errors["offline"] = error_stats(offline.rate_rad_s, command)
+        if online_topic is not None:
+            s = online[online_topic]
+            ia, ib = match_stamps(offline.stamp_ns, s.stamp_ns)
+            errors["online"] = error_stats(s.rate_rad_s[ib], command[ia])
+        else:
+            errors["online"] = None
+    else:
+        errors = {"offline": None, "online": None}
+    out["errors"] = errors
+
+    latency: dict[str, Any] = {"tracking_lag_s": None}
+    if command is not None:
+        latency["tracking_lag_s"] = tracking_lag_s(command, offline.rate_rad_s, period_s)
+    if online_topic is not None:
+        s = online[online_topic]
+        latency["online_log_minus_stamp"] = latency_stats(s.log_time_ns - s.stamp_ns)
+        ia, ib = match_stamps(offline.stamp_ns, s.stamp_ns)
+        latency["online_minus_frequencies_log"] = latency_stats(
+            s.log_time_ns[ib] - offline.log_time_ns[ia]
+        )
+    else:
+        latency["online_log_minus_stamp"] = None
+        latency["online_minus_frequencies_log"] = None
+    out["latency"] = latency
+
+    out["allan"] = None
+    if allan and command is not None:
+        out["allan"] = allan_deviation(offline.rate_rad_s - command, 1.0 / period_s)
+    return out
+
+
+def sample_period_s(stamps: IntArray, config: GyroConfig) -> float:
+    """Median spacing of the stamps (s), or the configured period when they give none."""
+    if stamps.size > 1:
+        d = np.diff(stamps)
+        med = float(np.median(d))
+        if med > 0:
+            return med / NS_PER_S
+    return 1.0 / config.publish_rate
+
+
+__all__ = [
+    "MAX_LAG_S",
+    "Series",
+    "allan_deviation",
+    "error_stats",
+    "latency_stats",
+    "match_stamps",
+    "replay_metrics",
+    "sample_period_s",
+    "tracking_lag_s",
+]
