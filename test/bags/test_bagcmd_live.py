@@ -19,6 +19,7 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
+from _resimulate import resimulate_recording  # noqa: E402
 from _rosutil import Proc, kill_recording_and_repair, replay_cli  # noqa: E402
 from _rosutil import script as _script  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
@@ -31,7 +32,6 @@ from sensor_msgs.msg import Imu  # noqa: E402
 from cberb_ros.bags import BagReader, decode_imu, decode_vector3_stamped  # noqa: E402
 from cberb_ros.bags.config import GyroConfig  # noqa: E402
 from cberb_ros.bags.replay import replay_bag  # noqa: E402
-from cberb_ros.bags.simulate import resimulate_recording  # noqa: E402
 
 pytestmark = pytest.mark.ros
 

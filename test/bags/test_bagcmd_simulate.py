@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _resimulate import resimulate
 
 from cberb_ros import cli
 from cberb_ros.bags import BagReader, decode_imu, decode_vector3_stamped
@@ -26,7 +27,6 @@ from cberb_ros.bags.simulate import (
     DEFAULT_START_NS,
     commanded_rates,
     make_simulator,
-    resimulate,
     simulate_bag,
 )
 from cberb_ros.interfaces import period_ns

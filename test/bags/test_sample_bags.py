@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from _resimulate import resimulate, resimulate_recording
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.rosbag2 import Reader
@@ -30,7 +31,6 @@ from cberb_ros.bags.config import (
     GyroConfig,
 )
 from cberb_ros.bags.replay import replay_bag
-from cberb_ros.bags.simulate import resimulate, resimulate_recording
 
 BAGS = Path(__file__).resolve().parents[2] / "bags"
 SAMPLE_BAGS = sorted(p for p in BAGS.iterdir() if (p / "metadata.yaml").exists())
