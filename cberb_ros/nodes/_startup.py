@@ -7,15 +7,22 @@ modules import nothing heavy: ``launch`` installs handlers first, then imports t
 Once rclpy is initialised (``quiet``), the handlers stay in rclpy's chain but only
 record the request: rclpy shuts the context down and the executor returns. Raising
 KeyboardInterrupt at that stage could land inside rclpy's C++ callbacks.
+
+``cberb play`` and ``cberb record`` run their own loop on a context without rclpy's
+handlers; :func:`stop_signals` gives them handlers that only note which signal came, so
+the loop ends cleanly and the bag is finished.
 """
 
 from __future__ import annotations
 
 import importlib
 import signal
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
 from types import FrameType
 
-__all__ = ["launch", "quiet", "stop_requested"]
+__all__ = ["StopSignal", "launch", "quiet", "stop_requested", "stop_signals"]
 
 _stop = False
 _raise = True
@@ -52,3 +59,26 @@ def launch(module: str, factory: str, args: list[str] | None, prog: str) -> int:
         return run(getattr(node_module, factory), args, prog)
     except KeyboardInterrupt:
         return 0
+
+
+@dataclass
+class StopSignal:
+    """The stop request :func:`stop_signals` records: the latest signal's name, or None."""
+
+    name: str | None = None
+
+
+@contextmanager
+def stop_signals() -> Iterator[StopSignal]:
+    """Inside, SIGINT and SIGTERM only set ``name``; the previous handlers return on exit."""
+    stop = StopSignal()
+
+    def on_signal(signum: int, frame: FrameType | None) -> None:
+        stop.name = signal.Signals(signum).name
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield stop
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)

@@ -16,12 +16,10 @@ With ``loop`` the bag restarts after its last message, the clock jumping back (a
 from __future__ import annotations
 
 import math
-import signal
 import threading
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
 import numpy as np
@@ -38,6 +36,7 @@ from ..bags.config import GyroConfig
 from ..bags.errors import BagError
 from ..bags.metadata import QosProfile
 from ..bags.reader import BagReader
+from ._startup import stop_signals
 from .recorder import message_class
 
 __all__ = ["PlayerNode", "Playback", "load_playback", "play"]
@@ -192,72 +191,65 @@ def play(
         msg = f"delay {delay_s!r} s; allowed: >= 0"
         raise PlaybackError(msg)
     playback = load_playback(path, topics)
-    stop: dict[str, str | None] = {"signal": None}
+    with stop_signals() as stop:
+        context = Context()
+        node: PlayerNode | None = None
+        counts = np.zeros(len(playback.names), dtype=np.int64)
+        loops = 0
+        started = time.monotonic()
+        spinner: threading.Thread | None = None
+        executor: SingleThreadedExecutor | None = None
 
-    def on_signal(signum: int, frame: FrameType | None) -> None:
-        stop["signal"] = signal.Signals(signum).name
+        def stopped() -> bool:
+            return stop.name is not None or bool(should_stop and should_stop())
 
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    context = Context()
-    node: PlayerNode | None = None
-    counts = np.zeros(len(playback.names), dtype=np.int64)
-    loops = 0
-    started = time.monotonic()
-    spinner: threading.Thread | None = None
-    executor: SingleThreadedExecutor | None = None
-
-    def stopped() -> bool:
-        return stop["signal"] is not None or bool(should_stop and should_stop())
-
-    try:
-        rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-        node = PlayerNode(playback, clock=clock, context=context)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        # Parameter services answer from a background thread; publishing stays here.
-        spinner = threading.Thread(target=executor.spin, daemon=True)
-        spinner.start()
-        _sleep_until(time.monotonic() + delay_s, stopped)
-        pubs = node.publishers_by_index
-        log = playback.log_time_ns
-        idx = playback.topic_index.tolist()
-        payloads = playback.payloads
-        clock_step = int(_NS / clock_hz) if clock_hz > 0 else 0
-        while not stopped():
-            wall0 = time.monotonic()
-            bag0 = int(log[0])
-            due = (wall0 + (log - bag0) / (_NS * rate)).tolist()
-            last_clock = -(2**62)
-            for i in range(len(payloads)):
-                if stopped():
-                    break
-                if due[i] > time.monotonic():
-                    _sleep_until(due[i], stopped)
+        try:
+            rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+            node = PlayerNode(playback, clock=clock, context=context)
+            executor = SingleThreadedExecutor(context=context)
+            executor.add_node(node)
+            # Parameter services answer from a background thread; publishing stays here.
+            spinner = threading.Thread(target=executor.spin, daemon=True)
+            spinner.start()
+            _sleep_until(time.monotonic() + delay_s, stopped)
+            pubs = node.publishers_by_index
+            log = playback.log_time_ns
+            idx = playback.topic_index.tolist()
+            payloads = playback.payloads
+            clock_step = int(_NS / clock_hz) if clock_hz > 0 else 0
+            while not stopped():
+                wall0 = time.monotonic()
+                bag0 = int(log[0])
+                due = (wall0 + (log - bag0) / (_NS * rate)).tolist()
+                last_clock = -(2**62)
+                for i in range(len(payloads)):
                     if stopped():
                         break
-                t = int(log[i])
-                if clock and t - last_clock >= clock_step:
-                    node.publish_clock(t)
-                    last_clock = t
-                pubs[idx[i]].publish(payloads[i])
-                counts[idx[i]] += 1
-            else:
-                loops += 1
-                if loop:
-                    continue
-            break
-        # Give subscribers a moment to take the last messages before the publishers vanish.
-        _sleep_until(time.monotonic() + 0.2, lambda: False)
-    finally:
-        if executor is not None:
-            executor.shutdown(timeout_sec=1.0)
-        if spinner is not None:
-            spinner.join(timeout=2.0)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown(context=context)
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+                    if due[i] > time.monotonic():
+                        _sleep_until(due[i], stopped)
+                        if stopped():
+                            break
+                    t = int(log[i])
+                    if clock and t - last_clock >= clock_step:
+                        node.publish_clock(t)
+                        last_clock = t
+                    pubs[idx[i]].publish(payloads[i])
+                    counts[idx[i]] += 1
+                else:
+                    loops += 1
+                    if loop:
+                        continue
+                break
+            # Give subscribers a moment to take the last messages before the publishers vanish.
+            _sleep_until(time.monotonic() + 0.2, lambda: False)
+        finally:
+            if executor is not None:
+                executor.shutdown(timeout_sec=1.0)
+            if spinner is not None:
+                spinner.join(timeout=2.0)
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown(context=context)
     span = int(playback.log_time_ns[-1] - playback.log_time_ns[0])
     return {
         "bag": str(playback.path),
@@ -270,7 +262,7 @@ def play(
         "clock": clock,
         "parameters_declared": playback.config is not None,
         "truncation": playback.truncation or None,
-        "stopped_by": stop["signal"] or ("caller" if should_stop and should_stop() else "end"),
+        "stopped_by": stop.name or ("caller" if should_stop and should_stop() else "end"),
     }
 
 

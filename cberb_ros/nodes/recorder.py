@@ -17,12 +17,10 @@ from __future__ import annotations
 
 import importlib
 import os
-import signal
 import sys
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from types import FrameType
 from typing import Any, TextIO
 
 import rclpy
@@ -40,6 +38,7 @@ from ..bags.config import DIAGNOSTICS, GYRO_TOPICS, GyroConfig
 from ..bags.errors import BagError
 from ..bags.metadata import QosProfile
 from ..bags.writer import BagWriter
+from ._startup import stop_signals
 
 __all__ = ["RecorderNode", "record"]
 
@@ -345,62 +344,54 @@ def record(
         BagError: ``output`` exists or cannot be created.
     """
     out = stream if stream is not None else sys.stderr
-    writer = BagWriter(output)
-    stop: dict[str, str | None] = {"signal": None}
+    # Exits in reverse order: the signal handlers are restored, then the bag is finished.
+    with BagWriter(output) as writer, stop_signals() as stop:
+        context = Context()
+        node: RecorderNode | None = None
+        started = time.monotonic()
+        tty = out.isatty()
+        try:
+            rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+            node = RecorderNode(writer, topics, command=command, context=context)
+            executor = SingleThreadedExecutor(context=context)
+            executor.add_node(node)
+            next_report = time.monotonic() + progress_period_s
 
-    def on_signal(signum: int, frame: FrameType | None) -> None:
-        stop["signal"] = signal.Signals(signum).name
+            def report(final: bool = False) -> None:
+                writer.flush()
+                elapsed = (
+                    (time.time_ns() - node.first_message_ns) / 1e9 if node.first_message_ns else 0.0
+                )
+                line = (
+                    f"cberb record: {writer.path}: written={writer.message_count} "
+                    f"flushed={writer.flushed_message_count} topics={len(node.counts)}/"
+                    f"{len(node.wanted)} recording={elapsed:.1f}s"
+                )
+                out.write(("\r" + line + ("\n" if final else "")) if tty else line + "\n")
+                out.flush()
 
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    context = Context()
-    node: RecorderNode | None = None
-    started = time.monotonic()
-    tty = out.isatty()
-    try:
-        rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-        node = RecorderNode(writer, topics, command=command, context=context)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        next_report = time.monotonic() + progress_period_s
-
-        def report(final: bool = False) -> None:
-            writer.flush()
-            elapsed = (
-                (time.time_ns() - node.first_message_ns) / 1e9 if node.first_message_ns else 0.0
-            )
-            line = (
-                f"cberb record: {writer.path}: written={writer.message_count} "
-                f"flushed={writer.flushed_message_count} topics={len(node.counts)}/"
-                f"{len(node.wanted)} recording={elapsed:.1f}s"
-            )
-            out.write(("\r" + line + ("\n" if final else "")) if tty else line + "\n")
-            out.flush()
-
-        while stop["signal"] is None and not (should_stop and should_stop()):
-            executor.spin_once(timeout_sec=0.05)
-            now = time.monotonic()
-            if now >= next_report:
-                report()
-                next_report = now + progress_period_s
-            if (
-                duration_s is not None
-                and node.first_message_ns is not None
-                and time.time_ns() - node.first_message_ns >= duration_s * 1e9
-            ):
-                break
-        node.wait_for_config(executor, _FINAL_CONFIG_WAIT_S)
-        report(final=True)
-        executor.remove_node(node)
-        counts = dict(node.counts)
-        config_source = node.config_source
-        first = node.first_message_ns
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown(context=context)
-        for s, handler in previous.items():
-            signal.signal(s, handler)
-        writer.finish()
+            while stop.name is None and not (should_stop and should_stop()):
+                executor.spin_once(timeout_sec=0.05)
+                now = time.monotonic()
+                if now >= next_report:
+                    report()
+                    next_report = now + progress_period_s
+                if (
+                    duration_s is not None
+                    and node.first_message_ns is not None
+                    and time.time_ns() - node.first_message_ns >= duration_s * 1e9
+                ):
+                    break
+            node.wait_for_config(executor, _FINAL_CONFIG_WAIT_S)
+            report(final=True)
+            executor.remove_node(node)
+            counts = dict(node.counts)
+            config_source = node.config_source
+            first = node.first_message_ns
+        finally:
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown(context=context)
     return {
         "output": str(writer.path),
         "messages": counts,
@@ -410,5 +401,5 @@ def record(
         "elapsed_s": time.monotonic() - started,
         "operating_point_from": config_source,
         "has_operating_point": config_source != "none",
-        "stopped_by": stop["signal"] or ("duration" if duration_s is not None else "caller"),
+        "stopped_by": stop.name or ("duration" if duration_s is not None else "caller"),
     }
