@@ -13,8 +13,6 @@ Typical use::
 from __future__ import annotations
 
 from cberb_ros.bags.cdr import (
-    IMU,
-    VECTOR3_STAMPED,
     ImuBatch,
     Vector3StampedBatch,
     decode_imu,
@@ -29,6 +27,7 @@ from cberb_ros.bags.metadata import RELIABLE_QOS, SENSOR_DATA_QOS, QosProfile
 from cberb_ros.bags.reader import BagReader, RawMessages, TopicInfo, Truncation, read_bag
 from cberb_ros.bags.repair import RepairReport, repair_bag
 from cberb_ros.bags.writer import BagWriter
+from cberb_ros.interfaces import IMU, VECTOR3_STAMPED
 
 __all__ = [
     "DEFAULT_CHUNK_SIZE_BYTES",

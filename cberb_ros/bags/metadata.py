@@ -11,6 +11,7 @@ from typing import Any
 import yaml
 
 from cberb_ros.bags.errors import BagError
+from cberb_ros.interfaces import NS_PER_S
 
 METADATA_FILE = "metadata.yaml"
 METADATA_VERSION = 9
@@ -111,7 +112,7 @@ SENSOR_DATA_QOS = QosProfile(depth=5, reliability="best_effort")
 def _duration(ns: int | None) -> dict[str, int]:
     if ns is None:
         return dict(_INFINITE)
-    sec, nsec = divmod(int(ns), 1_000_000_000)
+    sec, nsec = divmod(int(ns), NS_PER_S)
     return {"sec": sec, "nsec": nsec}
 
 
@@ -121,7 +122,7 @@ def _parse_duration(dct: Any) -> int | None:
     sec, nsec = int(dct.get("sec", 0)), int(dct.get("nsec", 0))
     if sec >= _INFINITE["sec"] or (sec, nsec) == (0x7FFFFFFF, 0xFFFFFFFF):
         return None
-    return sec * 1_000_000_000 + nsec
+    return sec * NS_PER_S + nsec
 
 
 def dump_qos(profiles: Sequence[QosProfile]) -> str:

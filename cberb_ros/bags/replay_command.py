@@ -68,7 +68,7 @@ def held_commands(commands: RawMessages, stamp_ns: IntArray, axis: int) -> Float
 def fit_profile_t0(config: GyroConfig, stamp_ns: IntArray, estimate: FloatArray) -> int:
     """Start of the bag's periodic profile that best explains the estimate (least squares)."""
     profile = config.profile
-    period_ns = profile.period_s * NS_PER_S
+    profile_period_ns = profile.period_s * NS_PER_S
     ok = np.isfinite(estimate)
     s, e = stamp_ns[ok], estimate[ok]
     step = max(1, s.size // 20_000)
@@ -79,10 +79,10 @@ def fit_profile_t0(config: GyroConfig, stamp_ns: IntArray, estimate: FloatArray)
         t = (rel[None, :] + offsets_ns[:, None]) / NS_PER_S
         return np.asarray(np.sum((profile(t) - e[None, :]) ** 2, axis=1))
 
-    coarse = np.linspace(0.0, period_ns, 512, endpoint=False)
+    coarse = np.linspace(0.0, profile_period_ns, 512, endpoint=False)
     best = np.concatenate([sse(chunk) for chunk in np.array_split(coarse, 16)])
     c = coarse[int(np.argmin(best))]
-    fine = c + np.linspace(-period_ns / 512, period_ns / 512, 257)
+    fine = c + np.linspace(-profile_period_ns / 512, profile_period_ns / 512, 257)
     offset = fine[int(np.argmin(sse(fine)))]
     return int(s[0] - round(offset))
 

@@ -34,24 +34,22 @@ import numpy as np
 import numpy.typing as npt
 
 from cberb_ros.bags.cdr import encode_imu, encode_vector3_stamped, typestore
-from cberb_ros.bags.config import (
-    DIAGNOSTICS,
-    GYRO_TOPICS,
-    IMU_DATA_RAW,
-    MODAL_FREQUENCIES,
-    RATE_ESTIMATE,
-    SPIN_RATE_CMD,
-    TOPIC_TYPES,
-    GyroConfig,
-)
+from cberb_ros.bags.config import GyroConfig
 from cberb_ros.bags.errors import BagError
 from cberb_ros.bags.mcap_writer import DEFAULT_CHUNK_SIZE_BYTES
 from cberb_ros.bags.metadata import RELIABLE_QOS
 from cberb_ros.bags.writer import BagWriter
 from cberb_ros.interfaces import (
+    DIAGNOSTICS,
     GYRO_STATUS_SUFFIX,
+    GYRO_TOPICS,
     HARDWARE_ID,
+    IMU_DATA_RAW,
+    MODAL_FREQUENCIES,
     NS_PER_S,
+    RATE_ESTIMATE,
+    SPIN_RATE_CMD,
+    TOPIC_TYPES,
     UNMEASURED_VARIANCE,
     period_ns,
     status_name,

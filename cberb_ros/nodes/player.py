@@ -36,13 +36,13 @@ from ..bags.config import GyroConfig
 from ..bags.errors import BagError
 from ..bags.metadata import QosProfile
 from ..bags.reader import BagReader
+from ..interfaces import NS_PER_S
 from ._startup import stop_signals
 from .recorder import message_class
 
 __all__ = ["PlayerNode", "Playback", "load_playback", "play"]
 
 NODE_NAME = "cberb_player"
-_NS = 1_000_000_000
 # /clock as rclpy's time source subscribes it: best effort, keep last 1.
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 
@@ -164,7 +164,7 @@ class PlayerNode(Node):
     def publish_clock(self, log_ns: int) -> None:
         if self.clock_pub is not None:
             msg = Clock()
-            msg.clock.sec, msg.clock.nanosec = divmod(int(log_ns), _NS)
+            msg.clock.sec, msg.clock.nanosec = divmod(int(log_ns), NS_PER_S)
             self.clock_pub.publish(msg)
 
 
@@ -216,11 +216,11 @@ def play(
             log = playback.log_time_ns
             idx = playback.topic_index.tolist()
             payloads = playback.payloads
-            clock_step = int(_NS / clock_hz) if clock_hz > 0 else 0
+            clock_step = int(NS_PER_S / clock_hz) if clock_hz > 0 else 0
             while not stopped():
                 wall0 = time.monotonic()
                 bag0 = int(log[0])
-                due = (wall0 + (log - bag0) / (_NS * rate)).tolist()
+                due = (wall0 + (log - bag0) / (NS_PER_S * rate)).tolist()
                 last_clock = -(2**62)
                 for i in range(len(payloads)):
                     if stopped():
@@ -257,7 +257,7 @@ def play(
         "message_count": int(counts.sum()),
         "loops_completed": loops,
         "rate": rate,
-        "bag_duration_s": span / _NS,
+        "bag_duration_s": span / NS_PER_S,
         "elapsed_s": time.monotonic() - started,
         "clock": clock,
         "parameters_declared": playback.config is not None,

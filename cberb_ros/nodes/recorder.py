@@ -34,10 +34,11 @@ from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-from ..bags.config import DIAGNOSTICS, GYRO_TOPICS, GyroConfig
+from ..bags.config import GyroConfig
 from ..bags.errors import BagError
 from ..bags.metadata import QosProfile
 from ..bags.writer import BagWriter
+from ..interfaces import DIAGNOSTICS, GYRO_TOPICS, IMU_DATA_RAW, MODAL_FREQUENCIES, NS_PER_S
 from ._startup import stop_signals
 
 __all__ = ["RecorderNode", "record"]
@@ -48,7 +49,7 @@ _DISCOVERY_PERIOD_S = 0.2
 # gyro_sim's parameter service normally answers within a second of its topics appearing;
 # after this long the recorder falls back to the diagnostics.
 _PARAMETER_TIMEOUT_S = 5.0
-_CONFIG_NODES_TOPICS = ("/modal_frequencies", "/imu/data_raw")
+_CONFIG_NODES_TOPICS = (MODAL_FREQUENCIES, IMU_DATA_RAW)
 DEFAULT_GYRO_NODE = "/gyro_sim"
 # At the end of a short recording the parameter answer may still be on its way.
 _FINAL_CONFIG_WAIT_S = 3.0
@@ -359,9 +360,8 @@ def record(
 
             def report(final: bool = False) -> None:
                 writer.flush()
-                elapsed = (
-                    (time.time_ns() - node.first_message_ns) / 1e9 if node.first_message_ns else 0.0
-                )
+                first_ns = node.first_message_ns
+                elapsed = (time.time_ns() - first_ns) / NS_PER_S if first_ns else 0.0
                 line = (
                     f"cberb record: {writer.path}: written={writer.message_count} "
                     f"flushed={writer.flushed_message_count} topics={len(node.counts)}/"
@@ -379,7 +379,7 @@ def record(
                 if (
                     duration_s is not None
                     and node.first_message_ns is not None
-                    and time.time_ns() - node.first_message_ns >= duration_s * 1e9
+                    and time.time_ns() - node.first_message_ns >= duration_s * NS_PER_S
                 ):
                     break
             node.wait_for_config(executor, _FINAL_CONFIG_WAIT_S)
@@ -397,7 +397,7 @@ def record(
         "messages": counts,
         "message_count": sum(counts.values()),
         "missing_topics": [t for t in topics if t not in counts],
-        "recording_s": (time.time_ns() - first) / 1e9 if first else 0.0,
+        "recording_s": (time.time_ns() - first) / NS_PER_S if first else 0.0,
         "elapsed_s": time.monotonic() - started,
         "operating_point_from": config_source,
         "has_operating_point": config_source != "none",

@@ -12,24 +12,23 @@ from _resimulate import resimulate
 from cberb_ros import cli
 from cberb_ros.bags import BagReader, decode_imu, decode_vector3_stamped
 from cberb_ros.bags.cdr import typestore
-from cberb_ros.bags.config import (
-    DIAGNOSTICS,
-    GYRO_TOPICS,
-    IMU_DATA_RAW,
-    KEY_PARAMETERS,
-    MODAL_FREQUENCIES,
-    RATE_ESTIMATE,
-    SPIN_RATE_CMD,
-    TOPIC_TYPES,
-    GyroConfig,
-)
+from cberb_ros.bags.config import KEY_PARAMETERS, GyroConfig
 from cberb_ros.bags.simulate import (
     DEFAULT_START_NS,
     commanded_rates,
     make_simulator,
     simulate_bag,
 )
-from cberb_ros.interfaces import period_ns
+from cberb_ros.interfaces import (
+    DIAGNOSTICS,
+    GYRO_TOPICS,
+    IMU_DATA_RAW,
+    MODAL_FREQUENCIES,
+    RATE_ESTIMATE,
+    SPIN_RATE_CMD,
+    TOPIC_TYPES,
+    period_ns,
+)
 from cberb_ros.sensor import RateEstimator, RateProfile
 
 

@@ -22,15 +22,9 @@ from rosbags.rosbag2 import Reader
 
 from cberb_ros.bags import BagReader, decode_vector3_stamped
 from cberb_ros.bags.cdr import typestore
-from cberb_ros.bags.config import (
-    DIAGNOSTICS,
-    GYRO_TOPICS,
-    KEY_COMMAND,
-    MODAL_FREQUENCIES,
-    SPIN_RATE_CMD,
-    GyroConfig,
-)
+from cberb_ros.bags.config import KEY_COMMAND, GyroConfig
 from cberb_ros.bags.replay import replay_bag
+from cberb_ros.interfaces import DIAGNOSTICS, GYRO_TOPICS, MODAL_FREQUENCIES, SPIN_RATE_CMD
 
 BAGS = Path(__file__).resolve().parents[2] / "bags"
 SAMPLE_BAGS = sorted(p for p in BAGS.iterdir() if (p / "metadata.yaml").exists())
