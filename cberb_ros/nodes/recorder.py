@@ -17,12 +17,10 @@ from __future__ import annotations
 
 import importlib
 import os
-import signal
 import sys
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from types import FrameType
 from typing import Any, TextIO
 
 import rclpy
@@ -36,10 +34,12 @@ from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-from ..bags.config import DIAGNOSTICS, GYRO_TOPICS, GyroConfig
+from ..bags.config import GyroConfig
 from ..bags.errors import BagError
 from ..bags.metadata import QosProfile
 from ..bags.writer import BagWriter
+from ..interfaces import DIAGNOSTICS, GYRO_TOPICS, IMU_DATA_RAW, MODAL_FREQUENCIES, NS_PER_S
+from ._startup import stop_signals
 
 __all__ = ["RecorderNode", "record"]
 
@@ -49,7 +49,7 @@ _DISCOVERY_PERIOD_S = 0.2
 # gyro_sim's parameter service normally answers within a second of its topics appearing;
 # after this long the recorder falls back to the diagnostics.
 _PARAMETER_TIMEOUT_S = 5.0
-_CONFIG_NODES_TOPICS = ("/modal_frequencies", "/imu/data_raw")
+_CONFIG_NODES_TOPICS = (MODAL_FREQUENCIES, IMU_DATA_RAW)
 DEFAULT_GYRO_NODE = "/gyro_sim"
 # At the end of a short recording the parameter answer may still be on its way.
 _FINAL_CONFIG_WAIT_S = 3.0
@@ -345,70 +345,61 @@ def record(
         BagError: ``output`` exists or cannot be created.
     """
     out = stream if stream is not None else sys.stderr
-    writer = BagWriter(output)
-    stop: dict[str, str | None] = {"signal": None}
+    # Exits in reverse order: the signal handlers are restored, then the bag is finished.
+    with BagWriter(output) as writer, stop_signals() as stop:
+        context = Context()
+        node: RecorderNode | None = None
+        started = time.monotonic()
+        tty = out.isatty()
+        try:
+            rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+            node = RecorderNode(writer, topics, command=command, context=context)
+            executor = SingleThreadedExecutor(context=context)
+            executor.add_node(node)
+            next_report = time.monotonic() + progress_period_s
 
-    def on_signal(signum: int, frame: FrameType | None) -> None:
-        stop["signal"] = signal.Signals(signum).name
+            def report(final: bool = False) -> None:
+                writer.flush()
+                first_ns = node.first_message_ns
+                elapsed = (time.time_ns() - first_ns) / NS_PER_S if first_ns else 0.0
+                line = (
+                    f"cberb record: {writer.path}: written={writer.message_count} "
+                    f"flushed={writer.flushed_message_count} topics={len(node.counts)}/"
+                    f"{len(node.wanted)} recording={elapsed:.1f}s"
+                )
+                out.write(("\r" + line + ("\n" if final else "")) if tty else line + "\n")
+                out.flush()
 
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    context = Context()
-    node: RecorderNode | None = None
-    started = time.monotonic()
-    tty = out.isatty()
-    try:
-        rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-        node = RecorderNode(writer, topics, command=command, context=context)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        next_report = time.monotonic() + progress_period_s
-
-        def report(final: bool = False) -> None:
-            writer.flush()
-            elapsed = (
-                (time.time_ns() - node.first_message_ns) / 1e9 if node.first_message_ns else 0.0
-            )
-            line = (
-                f"cberb record: {writer.path}: written={writer.message_count} "
-                f"flushed={writer.flushed_message_count} topics={len(node.counts)}/"
-                f"{len(node.wanted)} recording={elapsed:.1f}s"
-            )
-            out.write(("\r" + line + ("\n" if final else "")) if tty else line + "\n")
-            out.flush()
-
-        while stop["signal"] is None and not (should_stop and should_stop()):
-            executor.spin_once(timeout_sec=0.05)
-            now = time.monotonic()
-            if now >= next_report:
-                report()
-                next_report = now + progress_period_s
-            if (
-                duration_s is not None
-                and node.first_message_ns is not None
-                and time.time_ns() - node.first_message_ns >= duration_s * 1e9
-            ):
-                break
-        node.wait_for_config(executor, _FINAL_CONFIG_WAIT_S)
-        report(final=True)
-        executor.remove_node(node)
-        counts = dict(node.counts)
-        config_source = node.config_source
-        first = node.first_message_ns
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown(context=context)
-        for s, handler in previous.items():
-            signal.signal(s, handler)
-        writer.finish()
+            while stop.name is None and not (should_stop and should_stop()):
+                executor.spin_once(timeout_sec=0.05)
+                now = time.monotonic()
+                if now >= next_report:
+                    report()
+                    next_report = now + progress_period_s
+                if (
+                    duration_s is not None
+                    and node.first_message_ns is not None
+                    and time.time_ns() - node.first_message_ns >= duration_s * NS_PER_S
+                ):
+                    break
+            node.wait_for_config(executor, _FINAL_CONFIG_WAIT_S)
+            report(final=True)
+            executor.remove_node(node)
+            counts = dict(node.counts)
+            config_source = node.config_source
+            first = node.first_message_ns
+        finally:
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown(context=context)
     return {
         "output": str(writer.path),
         "messages": counts,
         "message_count": sum(counts.values()),
         "missing_topics": [t for t in topics if t not in counts],
-        "recording_s": (time.time_ns() - first) / 1e9 if first else 0.0,
+        "recording_s": (time.time_ns() - first) / NS_PER_S if first else 0.0,
         "elapsed_s": time.monotonic() - started,
         "operating_point_from": config_source,
         "has_operating_point": config_source != "none",
-        "stopped_by": stop["signal"] or ("duration" if duration_s is not None else "caller"),
+        "stopped_by": stop.name or ("duration" if duration_s is not None else "caller"),
     }
