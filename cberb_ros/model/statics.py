@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import ParameterError, PullInError
-from .parameters import DeviceParameters, check_finite
+from .parameters import DeviceParameters
 
 __all__ = [
     "exact_compliance",
@@ -22,8 +22,6 @@ __all__ = [
     "static_deflection",
     "electrostatic_stiffness",
 ]
-
-_R_PULL_IN = 4.0 / 27.0
 
 
 def exact_compliance(device: DeviceParameters, bending_stiffness: float) -> float:
@@ -97,11 +95,3 @@ def electrostatic_stiffness(
     d = np.asarray(deflection_m, dtype=float)
     v = np.asarray(vdc, dtype=float)
     return np.asarray(device.permittivity * device.electrode_area * v**2 / (device.gap - d) ** 3)
-
-
-def validate_voltage(name: str, value: float) -> float:
-    """A bias voltage must be a finite, non-negative number."""
-    v = check_finite(name, value, unit="V", non_negative=True)
-    if v < 0:  # pragma: no cover - check_finite already refuses
-        raise ParameterError(f"{name}={v:g} V is negative")
-    return v
