@@ -16,8 +16,9 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from . import __version__
+from . import __version__, demo
 from .argtypes import finite_float, mode_count, voltage, whirl_value
+from .bags import commands as bag_commands
 from .model import (
     CberbError,
     DeviceParameters,
@@ -169,7 +170,7 @@ def cmd_stability(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The full ``cberb`` parser (bag subcommands are added when their package provides them)."""
+    """The full ``cberb`` parser: physics, bag and demo subcommands."""
     common = _Parser(add_help=False)
     common.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     common.add_argument(
@@ -240,23 +241,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("reproduce", parents=[common], help="reproduction table against the paper")
     p.set_defaults(handler=cmd_reproduce)
 
-    for register in _extensions():
-        register(sub, common)
+    bag_commands.register(sub, common)
+    demo.register(sub, common)
     return parser
-
-
-def _extensions() -> list[Callable[[Any, argparse.ArgumentParser], None]]:
-    """Subcommand registrars of other subpackages (bags, demo), imported lazily."""
-    out = []
-    for module_name in ("cberb_ros.bags.commands", "cberb_ros.demo"):
-        try:
-            module = __import__(module_name, fromlist=["register"])
-        except ModuleNotFoundError as exc:
-            if exc.name and module_name.startswith(exc.name):
-                continue
-            raise
-        out.append(module.register)
-    return out
 
 
 def _print_human(result: dict[str, Any]) -> None:
@@ -301,7 +288,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     if result is None:
         return 0
-    exit_code = int(result.pop("_exit_code", 0))
     try:
         if args.json:
             json.dump(result, sys.stdout, allow_nan=False)
@@ -313,16 +299,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         # A reader such as `head` closed the pipe: not an error of ours, and no traceback.
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
-    return exit_code
-
-
-def entry() -> None:
-    """Console-script wrapper."""
-    raise SystemExit(main())
+    return 0
 
 
 __all__ = ["build_parser", "main", "ParameterError"]
 
 
 if __name__ == "__main__":
-    entry()
+    raise SystemExit(main())
