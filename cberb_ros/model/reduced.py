@@ -59,7 +59,15 @@ class DirectionModel:
 class CharacteristicCoefficients:
     """Coefficients of Eq. (7) for n = 1, nondimensional (x = omega^2 t_ref^2, u = (Omega t_ref)^2).
 
-    C4 x^2 - C2(u) x + E(u) = 0 with C2 = c20 + c21 u, E = e0 + e1 u + e2 u^2.
+    Fields: mass ``m_*``, stiffness ``k_*`` (electrostatic softening included) and
+    centrifugal stiffness loss per unit u ``a_*`` of the first sense (``p``) and drive
+    (``q``) mode, and the gyroscopic coupling ``g``. The properties are the coefficients of
+
+        C4 x^2 - C2(u) x + E(u) = 0,  C4 = c4,  C2 = c20 + c21 u,  E = e0 + e2_coef u + e4 u^2
+
+    (``e2_coef`` and ``e4`` are named by the power of Omega they multiply), and of the
+    split relation C4^2 (x2 - x1)^2 = C2^2 - 4 C4 E = d0 + d1 u + d2 u^2, where d0 = delta0^2
+    and d1, d2 combine ``delta0``, ``delta1``, ``sigma0``, ``sigma1`` and ``g``.
     """
 
     m_p: float
@@ -88,7 +96,7 @@ class CharacteristicCoefficients:
 
     @property
     def e2_coef(self) -> float:
-        """E2 of Eq. (7): coefficient of Omega^2 in E."""
+        """E2 of Eq. (7): coefficient of u (Omega^2) in E."""
         return -(self.k_p * self.a_q + self.k_q * self.a_p)
 
     @property
