@@ -7,9 +7,6 @@ that records what it sees and writes an ``.npz`` file when it is stopped with SI
     python bench/_measure.py command --rate 1000 --hold-ms 10 --out C.npz
     python bench/_measure.py feed    --rate 2000 --out F.npz
 
-and ``patched`` runs a node with the fixes proposed in docs/benchmarks_nodes.md patched in
-(``bench_nodes.py --gyro-sim "python bench/_measure.py patched --executor ..."``).
-
 ``listen`` prints ``READY`` on stdout at its first message, so the orchestrator can wait
 for discovery with a deadline and only then open the measurement window.
 
@@ -270,83 +267,6 @@ def _role_feed(args: argparse.Namespace) -> None:
         np.savez(args.out, pub_ns=np.asarray(pub_ns, np.int64))
 
 
-def _role_patched(args: argparse.Namespace, rest: list[str]) -> None:
-    """Run gyro_sim or rate_estimator with the fixes proposed in docs/benchmarks_nodes.md
-    patched in at start-up, to measure them before anyone edits the nodes.
-
-    Experiment only: it reaches into the nodes' internals (``_common.INPUT_QOS``,
-    ``_common.run``, ``RateEstimatorNode._on_frequencies``) as they were when measured.
-    """
-    from cberb_ros.nodes import _common
-
-    if args.depth:
-        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-        _common.INPUT_QOS = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST,
-            depth=args.depth,
-            reliability=ReliabilityPolicy.BEST_EFFORT,
-            durability=DurabilityPolicy.VOLATILE,
-        )
-    if args.scalar:
-        from bench_nodes import _scalar_invert
-
-        from cberb_ros.sensor.estimation import RateEstimator
-
-        numpy_estimate = RateEstimator.estimate
-
-        def estimate(self: Any, lower_hz: Any, upper_hz: Any, whirl: Any) -> Any:
-            lo = np.asarray(lower_hz, dtype=float)
-            hi = np.asarray(upper_hz, dtype=float)
-            if lo.size == 1 and hi.size == 1 and np.ndim(whirl) == 0:
-                r, ok = _scalar_invert(self.op, float(lo.flat[0]), float(hi.flat[0]), int(whirl))
-                if ok:  # invalid pairs take the numpy path (the zero-rate floor)
-                    return np.array([r]), np.array([True])
-            return numpy_estimate(self, lower_hz, upper_hz, whirl)
-
-        RateEstimator.estimate = estimate  # type: ignore[method-assign]
-    if args.executor != "single":
-        import rclpy
-
-        from cberb_ros.nodes._startup import quiet
-
-        def run(factory: Callable[[], Any], argv: list[str] | None, prog: str) -> int:
-            rclpy.init(args=argv)
-            quiet()
-            spin(factory(), args.executor)  # handles Ctrl-C and shuts down
-            return 0
-
-        _common.run = run  # type: ignore[assignment]
-    import importlib
-
-    mod = importlib.import_module(f"cberb_ros.nodes.{args.node}")
-    if args.var_cache:
-        from cberb_ros.nodes._rate_estimator_node import RateEstimatorNode
-
-        full = RateEstimatorNode._on_frequencies
-
-        def on_frequencies(self: Any, msg: Any) -> None:
-            # The variance varies slowly with |rate|: refresh it after a 0.1 % change, as
-            # FmGyroSimulator.step does, instead of three inversions per message.
-            lo, hi, z = msg.vector.x, msg.vector.y, msg.vector.z
-            rate, ok = self._estimator.estimate(np.array([lo]), np.array([hi]), int(z))
-            if not ok[0] or z not in (-1.0, 0.0, 1.0):
-                full(self, msg)
-                return
-            r = float(rate[0])
-            a, at = abs(r), getattr(self, "_bench_var_at", None)
-            if at is None or abs(a - at) > 1e-3 * max(a, at):
-                self._bench_var = float(self._estimator.variance_from_pair(lo, hi)[0])
-                self._bench_var_at = a
-            self._last_rate = r
-            frame = msg.header.frame_id or str(self.config["frame_id"])
-            self._pub.publish(self._imu.fill(msg.header.stamp, r, self._bench_var, frame))
-            self._published += 1
-
-        RateEstimatorNode._on_frequencies = on_frequencies  # type: ignore[method-assign]
-    raise SystemExit(mod.main(rest))
-
-
 # --------------------------------------------------------------------------------------
 # Process control
 # --------------------------------------------------------------------------------------
@@ -599,18 +519,7 @@ def _main(argv: list[str] | None = None) -> None:
     p.add_argument("--levels", type=int, default=101)
     p.add_argument("--out", required=True)
     add_executor_arg(p)
-    p = sub.add_parser("patched", help="a node with the proposed fixes patched in")
-    p.add_argument("--node", choices=("gyro_sim", "rate_estimator"), default="gyro_sim")
-    p.add_argument("--executor", choices=EXECUTORS, default="single")
-    p.add_argument("--depth", type=int, default=0, help="input QoS depth (0: the node's)")
-    p.add_argument("--scalar", action="store_true", help="scalar inversion of one pair")
-    p.add_argument("--var-cache", action="store_true", help="rate_estimator: cached variance")
-    args, rest = ap.parse_known_args(argv)
-    if args.role == "patched":
-        _role_patched(args, rest)
-        return
-    if rest:
-        ap.error(f"unrecognized arguments: {' '.join(rest)}")
+    args = ap.parse_args(argv)
     roles: dict[str, Callable[[argparse.Namespace], None]] = {
         "listen": _role_listen,
         "command": _role_command,

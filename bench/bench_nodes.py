@@ -12,7 +12,7 @@ Cases, in this order (pairs adjacent in time, so drifting machine load hits both
       gyro_sim      default parameters (noise on)                 }
       bare-follow   baselines.py timer --follow                   } command-to-output
       gyro_sim      noise:=false (the ideal sensor: no tracker lag) } latency
-      bare-follow-single   the same bare node on SingleThreadedExecutor (gyro_sim's)
+      bare-follow-single   the same bare node on SingleThreadedExecutor (the nodes' fallback)
   estimator         feeder at 2 kHz into baselines.py republish, then into rate_estimator
 
 The bare nodes use the executor the survey finds cheapest (``--executor`` to force one).
@@ -278,7 +278,8 @@ def build_cases(args: argparse.Namespace, baseline_executor: str) -> list[Case]:
                 levels=True,
                 meta={"group": "latency"},
             ),
-            # gyro_sim's own executor: splits its CPU into executor cost and node code.
+            # SingleThreadedExecutor (the nodes' fallback where rclpy has no EventsExecutor):
+            # how much of a node's CPU the executor accounts for.
             Case(
                 f"bare-follow-single@{r}",
                 bare_timer(rate, "single", follow=True),
@@ -509,34 +510,6 @@ def print_table(s: dict[str, Any], baseline_executor: str) -> None:
 # --------------------------------------------------------------------------------------
 
 
-def _scalar_invert(op: Any, lo: float, hi: float, whirl: int) -> tuple[float, bool]:
-    """``invert_rate_unchecked`` for one pair in ``math`` (the same operations, in order):
-    what a scalar fast path in the node would cost. Checked against the numpy path."""
-    import math
-
-    c = op.coefficients
-    t = op.time_ref_s
-    k = 2 * math.pi * t
-    dx = (k * (hi - lo)) * (k * (hi + lo))
-    sum_meas = (k * lo) ** 2 + (k * hi) ** 2
-    c4dx = c.c4 * dx
-    a0 = abs(c.delta0)
-    cc = (a0 - c4dx) * (a0 + c4dx)
-    b = c.d1
-    disc = b * b - 4 * c.d2 * cc
-    if not (math.isfinite(lo) and math.isfinite(hi) and lo > 0 and hi >= lo and disc >= 0):
-        return 0.0, False
-    u = -2 * cc / (b + math.sqrt(disc))
-    sum_model = (c.c20 + c.c21 * u) / c.c4
-    rel = abs(sum_meas - sum_model) / sum_model
-    ddx = (4 * k * np.spacing(abs(hi))) * (k * (hi + lo))
-    if not ((u >= -1e-30 or (a0 - c4dx) <= c.c4 * ddx) and rel <= 1e-3):
-        return 0.0, False
-    rate = math.sqrt(max(u, 0.0)) / t
-    sign = math.copysign(1.0, whirl) * math.copysign(1.0, c.g) if whirl else 1.0
-    return rate * sign, True
-
-
 def tick_costs(n: int = 20000) -> dict[str, float]:
     """Microseconds per call of each piece of ``GyroSimNode._publish_sample``."""
     import rclpy
@@ -545,7 +518,11 @@ def tick_costs(n: int = 20000) -> dict[str, float]:
     from sensor_msgs.msg import Imu
 
     from cberb_ros.model import DeviceParameters
-    from cberb_ros.model.inversion import DEFAULT_SUM_TOLERANCE, invert_rate_unchecked
+    from cberb_ros.model.inversion import (
+        DEFAULT_SUM_TOLERANCE,
+        invert_rate_scalar,
+        invert_rate_unchecked,
+    )
     from cberb_ros.nodes._common import SENSOR_QOS, ImuTemplate, stamp_from_ns
     from cberb_ros.sensor.measurement import FmGyroSimulator
     from cberb_ros.sensor.noise import NoiseSettings
@@ -561,7 +538,7 @@ def tick_costs(n: int = 20000) -> dict[str, float]:
     s = sim.step(3.0)
     lo, hi, wh = s.lower_hz, s.upper_hz, s.whirl
     rate_np = float(invert_rate_unchecked(op, np.array([lo]), np.array([hi]), wh)[0][0])
-    rate_sc, _ = _scalar_invert(op, lo, hi, wh)
+    rate_sc, _ = invert_rate_scalar(op, lo, hi, wh)
     rates = [3.0 + 1e-3 * (i % 7) for i in range(n)]
 
     def per_call(fn: Any, reps: int = n) -> float:
@@ -585,7 +562,7 @@ def tick_costs(n: int = 20000) -> dict[str, float]:
     out["invert_rate_unchecked (1 pair)"] = per_call(
         lambda: invert_rate_unchecked(op, a_lo, a_hi, wh)
     )
-    out["scalar math inversion (same ops)"] = per_call(lambda: _scalar_invert(op, lo, hi, wh))
+    out["invert_rate_scalar (1 pair, math)"] = per_call(lambda: invert_rate_scalar(op, lo, hi, wh))
     out["scalar vs numpy |diff| rad/s"] = abs(rate_sc - rate_np)
     out["np.array([x]) x2 (wrapping the pair)"] = per_call(lambda: (np.array([lo]), np.array([hi])))
     out["stamp_from_ns (Time(sec=, nanosec=))"] = per_call(lambda: stamp_from_ns(1_700_000_000_123))
@@ -639,6 +616,8 @@ def _source_hashes() -> dict[str, str]:
     for rel in (
         "nodes/gyro_sim.py",
         "nodes/rate_estimator.py",
+        "nodes/_gyro_sim_node.py",
+        "nodes/_rate_estimator_node.py",
         "nodes/_common.py",
         "sensor/measurement.py",
         "sensor/estimation.py",
