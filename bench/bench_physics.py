@@ -4,7 +4,12 @@ Baseline measured in the same run: scipy.linalg.eigvals of the 4x4 state matrix,
 at a time (the obvious way to compute the gyroscopic frequencies). Targets: the vectorised
 path at least 100 times faster per rate; device set-up (mode shapes, statics) under 50 ms.
 
-    python bench/bench_physics.py [--rates 1000000] [--baseline-rates 20000] [--json]
+Measurement model: ``FmGyroSimulator.simulate`` (noise on, a 2 rad/s sine at 1 kHz) against
+the same simulator's ``step``, one sample per call (the node's path), in the same run; the
+two must give the same samples bit for bit. Target: at least 200 000 samples/s.
+
+    python bench/bench_physics.py [--rates 1000000] [--baseline-rates 20000]
+                                  [--samples 400000] [--baseline-samples 5000] [--json]
 """
 
 from __future__ import annotations
@@ -25,6 +30,9 @@ from cberb_ros.model import (
     whirl_sign,
 )
 from cberb_ros.model.modes import _exact_modes_cached
+from cberb_ros.sensor import FmGyroSimulator, NoiseSettings
+
+SIMULATE_TARGET_SAMPLES_PER_S = 200_000.0
 
 
 def _state_matrix(op: OperatingPoint, omega: float) -> np.ndarray:
@@ -47,10 +55,51 @@ def baseline_per_rate(op: OperatingPoint, omega: np.ndarray) -> np.ndarray:
     return out
 
 
+def _sine(n: int) -> np.ndarray:
+    """A 2 rad/s sine of 2 pi s period sampled at 1 kHz: the rate changes every sample."""
+    return np.asarray(2.0 * np.sin(np.arange(n) / 1000.0))
+
+
+def _simulator(op: OperatingPoint, seed: int) -> FmGyroSimulator:
+    return FmGyroSimulator(op, NoiseSettings(), sample_rate_hz=1000.0, seed=seed)
+
+
+def simulate_throughput(op: OperatingPoint, n: int, baseline_n: int) -> dict[str, float | bool]:
+    """Samples per second of ``simulate`` and of the ``step`` baseline, and their agreement."""
+    rates = _sine(n)
+    sim = _simulator(op, 0)
+    sim.simulate(rates[:1000])  # warm-up: the lazy scipy import, caches
+    t_sim = best_of(lambda: sim.simulate(rates), 3)
+    stepper = _simulator(op, 0)
+    base = rates[:baseline_n]
+    t_step = best_of(lambda: [stepper.step(float(r)) for r in base], 2)
+
+    # The baseline computes the same thing: the same samples from the same seed.
+    check = rates[:2000]
+    block = _simulator(op, 1).simulate(check)
+    one = _simulator(op, 1)
+    steps = [one.step(float(r)) for r in check]
+    identical = all(
+        np.array_equal(getattr(block, name), [getattr(s, name) for s in steps])
+        for name in ("lower_hz", "upper_hz", "whirl", "rate_estimate_rad_s", "valid")
+    )
+    sim_per_s = n / t_sim
+    step_per_s = baseline_n / t_step
+    return {
+        "simulate_samples": n,
+        "simulate_samples_per_s": sim_per_s,
+        "baseline_step_samples_per_s": step_per_s,
+        "simulate_speedup_vs_step": sim_per_s / step_per_s,
+        "simulate_equals_step": identical,
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rates", type=int, default=1_000_000)
     ap.add_argument("--baseline-rates", type=int, default=20_000)
+    ap.add_argument("--samples", type=int, default=400_000, help="samples per simulate call")
+    ap.add_argument("--baseline-samples", type=int, default=5_000, help="step() calls timed")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
 
@@ -75,6 +124,7 @@ def main() -> None:
         OperatingPoint(DeviceParameters(youngs_modulus=float(rng.uniform(150e9, 170e9))), 3.0, 4.0)
 
     t_setup = best_of(setup, 5)
+    measurement = simulate_throughput(op, args.samples, args.baseline_samples)
     result = {
         "rates": args.rates,
         "baseline_eigvals_rates_per_s": base_per_s,
@@ -85,9 +135,19 @@ def main() -> None:
         "sweep_1e6_s": t_sweep * 1e6 / args.rates,
         "setup_ms": t_setup * 1e3,
         "max_rel_diff_vs_eigvals": max_rel,
-        "targets": {"speedup_min": 100.0, "setup_ms_max": 50.0},
+        **measurement,
+        "targets": {
+            "speedup_min": 100.0,
+            "setup_ms_max": 50.0,
+            "simulate_samples_per_s_min": SIMULATE_TARGET_SAMPLES_PER_S,
+        },
     }
-    result["pass"] = bool(result["sweep_plus_inversion_speedup"] >= 100 and result["setup_ms"] < 50)
+    result["pass"] = bool(
+        result["sweep_plus_inversion_speedup"] >= 100
+        and result["setup_ms"] < 50
+        and measurement["simulate_samples_per_s"] >= SIMULATE_TARGET_SAMPLES_PER_S
+        and measurement["simulate_equals_step"]
+    )
     if args.json:
         print(json.dumps(result))
         return

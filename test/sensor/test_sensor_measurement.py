@@ -1,13 +1,13 @@
-"""Measurement model: ideal round trip, noise statistics, determinism, speed, clamping."""
+"""Measurement model: ideal round trip, noise statistics, determinism, long records, clamping."""
 
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
+from scipy.signal import lfilter
 
 from cberb_ros.model import (
     DeviceParameters,
@@ -106,14 +106,29 @@ def test_simulate_is_deterministic_and_chunkable(matched: OperatingPoint) -> Non
     assert not np.array_equal(one.lower_hz, other.lower_hz)
 
 
-def test_simulate_throughput(matched: OperatingPoint) -> None:
-    sim = FmGyroSimulator(matched, NoiseSettings(), sample_rate_hz=1000.0, seed=0)
+def test_simulate_long_sine(matched: OperatingPoint) -> None:
+    """400 000 samples in one call are the sensor: the rate, lagged by the tracker, plus noise.
+
+    bench/bench_physics.py times this call (target: 200 000 samples/s).
+    """
+    noise = NoiseSettings()
+    sim = FmGyroSimulator(matched, noise, sample_rate_hz=1000.0, seed=0)
     rates = 2.0 * np.sin(np.arange(400_000) / 1000.0)
-    sim.simulate(rates[:1000])  # warm-up
-    t0 = time.perf_counter()
-    sim.simulate(rates)
-    rate = rates.size / (time.perf_counter() - t0)
-    assert rate >= 200_000, f"{rate:.0f} samples/s"
+    m = sim.simulate(rates)
+    assert len(m) == rates.size
+    assert_array_equal(m.rate_rad_s, rates)
+    assert m.valid.all() and not m.clamped.any()
+    assert (m.upper_hz >= m.lower_hz).all()
+    # Mode-matched, the split (and so the estimate) is linear in the rate: the trackers' lag
+    # is the first-order filter of the rate itself.
+    phi = noise.pole(1000.0)
+    lagged = lfilter([1.0 - phi], [1.0, -phi], rates, zi=[phi * rates[0]])[0]
+    residual = m.rate_estimate_rad_s - lagged
+    std = np.sqrt(m.rate_variance)
+    assert_allclose(std, std[0], rtol=1e-6)
+    assert abs(float(residual.mean())) < 1e-4
+    assert_allclose(residual.std(), std[0], rtol=0.02)
+    assert np.abs(residual).max() < 8 * std[0]
 
 
 def test_whirl_flips_with_noise_at_rest(matched: OperatingPoint) -> None:
