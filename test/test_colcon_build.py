@@ -7,7 +7,6 @@ shebang points back at it.
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import shutil
 import subprocess
@@ -140,8 +139,7 @@ def test_manifest_and_marker_installed(workspace: Workspace) -> None:
 def test_sample_bags_installed(workspace: Workspace) -> None:
     src = REPO / "bags"
     shipped = sorted(str(p.relative_to(src)) for p in src.rglob("*") if p.is_file())
-    if not shipped:
-        pytest.skip("no sample bags in bags/ yet")
+    assert any(name.endswith(".mcap") for name in shipped), f"no sample bag in {src}"
     installed = workspace.prefix / "share" / PACKAGE / "bags"
     got = sorted(str(p.relative_to(installed)) for p in installed.rglob("*") if p.is_file())
     assert got == shipped
@@ -164,10 +162,8 @@ def test_installed_package_shadows_source(workspace: Workspace) -> None:
 
 
 def test_installed_cberb_help_runs(workspace: Workspace) -> None:
-    # The only conditional part: cli.py is written separately and may not exist yet.
-    if importlib.util.find_spec("cberb_ros.cli") is None:
-        pytest.skip("cberb_ros.cli does not exist yet")
     cberb = workspace.prefix / "lib" / PACKAGE / "cberb"
+    assert cberb.is_file(), cberb
     result = subprocess.run(
         [str(cberb), "--help"],
         cwd=workspace.root,
@@ -179,3 +175,6 @@ def test_installed_cberb_help_runs(workspace: Workspace) -> None:
     )
     assert result.returncode == 0, result.stdout + result.stderr
     assert "usage" in result.stdout.lower()
+    # The physics, bag and demo subcommands are all part of the installed command.
+    for sub in ("pull-in", "simulate", "replay", "bag-repair", "demo"):
+        assert sub in result.stdout, sub
