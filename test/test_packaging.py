@@ -1,4 +1,5 @@
-"""Packaging contract: package.xml, setup.py, setup.cfg, entry points, ROS-free core."""
+"""Packaging contract: package.xml, setup.py, setup.cfg, entry points, release files, ROS-free
+core."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import ast
 import configparser
 import importlib.metadata
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -43,6 +45,13 @@ ROS_MODULES = {
     "diagnostic_msgs",
     "rosgraph_msgs",
 }
+
+# What the full text of each licence the manifest may name starts with (SPDX identifier).
+LICENSE_TEXTS = {
+    "Apache-2.0": ("Apache License", "Version 2.0, January 2004"),
+}
+# A REP 132 (catkin_pkg) version section title: "X.Y.Z (YYYY-MM-DD)".
+_CHANGELOG_VERSION = re.compile(r"^([0-9]+\.[0-9]+\.[0-9]+) \(([0-9]{4}-[0-9]{2}-[0-9]{2})\)$")
 
 CONSOLE_SCRIPTS = {
     "cberb": "cberb_ros.cli:main",
@@ -101,6 +110,46 @@ def test_versions_agree(manifest: ET.Element) -> None:
     version = manifest.findtext("version")
     assert version == _setup_keyword("version") == cberb_ros.__version__
     assert _installed_distribution().version == version
+
+
+def test_license_file_is_the_declared_license(manifest: ET.Element) -> None:
+    declared = manifest.findtext("license")
+    assert declared == _setup_keyword("license")
+    assert declared in LICENSE_TEXTS, f"no known text for licence {declared!r}"
+    text = (REPO / "LICENSE").read_text(encoding="utf-8")
+    head = " ".join(text.split()[:12])
+    for marker in LICENSE_TEXTS[declared]:
+        assert marker in head, (marker, head)
+    # The full text, not a notice pointing at it.
+    assert "TERMS AND CONDITIONS FOR USE, REPRODUCTION, AND DISTRIBUTION" in text
+    assert "END OF TERMS AND CONDITIONS" in text
+
+
+def _changelog_sections() -> tuple[str, list[tuple[str, str]]]:
+    """Title and (section title, underline) pairs of CHANGELOG.rst, in file order."""
+    lines = (REPO / "CHANGELOG.rst").read_text(encoding="utf-8").splitlines()
+    overline, title, underline = lines[:3]
+    assert set(overline) == {"^"} and overline == underline and len(overline) >= len(title)
+    sections = [
+        (lines[i].rstrip(), lines[i + 1])
+        for i in range(3, len(lines) - 1)
+        if lines[i].strip() and lines[i + 1] and set(lines[i + 1]) == {"-"}
+    ]
+    for name, rule in sections:
+        assert len(rule) >= len(name), f"underline shorter than {name!r}"
+    return title, sections
+
+
+def test_changelog_newest_version_is_the_package_version(manifest: ET.Element) -> None:
+    title, sections = _changelog_sections()
+    assert title == f"Changelog for package {PACKAGE}"
+    names = [name for name, _ in sections]
+    released = names[1:] if names[:1] == ["Forthcoming"] else names  # unreleased changes first
+    versions = [m.group(1) for m in map(_CHANGELOG_VERSION.match, released) if m]
+    assert versions and len(versions) == len(released), f"not 'X.Y.Z (YYYY-MM-DD)': {released}"
+    key = [tuple(int(part) for part in v.split(".")) for v in versions]
+    assert key == sorted(key, reverse=True), f"versions not newest first: {versions}"
+    assert versions[0] == manifest.findtext("version")
 
 
 def test_setup_cfg_only_installs_scripts_into_lib() -> None:
@@ -173,13 +222,8 @@ def test_physics_core_does_not_import_rclpy() -> None:
         """
         import importlib, pkgutil, sys
         import cberb_ros.model
-        roots = [cberb_ros.model]
-        try:
-            import cberb_ros.sensor
-            roots.append(cberb_ros.sensor)
-        except ModuleNotFoundError:
-            pass
-        for root in roots:
+        import cberb_ros.sensor
+        for root in (cberb_ros.model, cberb_ros.sensor):
             for info in pkgutil.walk_packages(root.__path__, root.__name__ + "."):
                 importlib.import_module(info.name)
         ros_roots = set(sys.argv[1:])
