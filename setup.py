@@ -29,7 +29,7 @@ def _sample_bags() -> list[tuple[str, list[str]]]:
 
 data_files = [
     ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
-    ("share/" + package_name, ["package.xml"]),
+    ("share/" + package_name, ["package.xml", "LICENSE", "CHANGELOG.rst"]),
     *_sample_bags(),
 ]
 

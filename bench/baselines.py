@@ -13,7 +13,8 @@ message as an ``Imu`` on ``rate_estimate``, header (stamp) copied, vector in
 ``angular_velocity``.
 
 QoS is the nodes' (cberb_ros.nodes._common, not imported to stay bare): outputs reliable
-keep-last 100, inputs best effort keep-last 100. Remap topics with ``--ros-args -r a:=b``.
+keep-last 100, ``modal_frequencies`` best effort keep-last 100, ``spin_rate_cmd`` best effort
+keep-last 1. Remap topics with ``--ros-args -r a:=b``.
 """
 
 from __future__ import annotations
@@ -25,11 +26,11 @@ from typing import Any
 import _measure
 
 
-def _qos(reliable: bool) -> Any:
+def _qos(reliable: bool, depth: int = 100) -> Any:
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     r = ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=r)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=r)
 
 
 def timer_node(rate_hz: float, follow: bool) -> Any:
@@ -60,7 +61,7 @@ def timer_node(rate_hz: float, follow: bool) -> Any:
         stamp.sec, stamp.nanosec = divmod(now(), 1_000_000_000)
         publish(msg)
 
-    node.create_subscription(Vector3Stamped, "spin_rate_cmd", on_cmd, _qos(False))
+    node.create_subscription(Vector3Stamped, "spin_rate_cmd", on_cmd, _qos(False, depth=1))
     node.create_timer(1.0 / rate_hz, on_timer)
     return node
 

@@ -13,6 +13,7 @@ __all__ = [
     "DIAGNOSTIC_ARRAY",
     "ESTIMATOR_STATUS_SUFFIX",
     "GYRO_STATUS_SUFFIX",
+    "GYRO_SIM_NODE",
     "GYRO_TOPICS",
     "HARDWARE_ID",
     "IMU",
@@ -59,6 +60,8 @@ TOPIC_TYPES = {
 
 # --- diagnostics ------------------------------------------------------------------------------
 HARDWARE_ID = "cberb"
+# gyro_sim's fully-qualified name when it runs in the root namespace.
+GYRO_SIM_NODE = "/gyro_sim"
 GYRO_STATUS_SUFFIX = "CBERB FM gyroscope"
 ESTIMATOR_STATUS_SUFFIX = "CBERB rate estimator"
 

@@ -41,7 +41,7 @@ class BagCommandError(BagError):
 
 def _flag_settings() -> list[Setting]:
     """The settings that ``cberb simulate`` takes as flags of their own, in schema order."""
-    return [s for s in for_node(GYRO_SIM) if s.flag]
+    return [s for s in for_node(GYRO_SIM) if s.cli_flag]
 
 
 def _generic_flag_settings() -> list[Setting]:
@@ -56,10 +56,10 @@ def simulate_command_line(args: argparse.Namespace, values: Mapping[str, Any]) -
     """The canonical ``cberb simulate`` command line of parsed options (every option given)."""
     argv = ["cberb", "simulate", "--profile", str(values["profile"])]
     for name in _LEADING[1:]:
-        argv += [setting(name).flag, repr(values[name])]
+        argv += [setting(name).cli_flag, repr(values[name])]
     argv += ["--duration", repr(args.duration)]
     for name in _SAMPLING:
-        argv += [setting(name).flag, repr(values[name])]
+        argv += [setting(name).cli_flag, repr(values[name])]
     if values["mode_match"]:
         argv.append("--mode-match")
     else:
@@ -72,9 +72,9 @@ def simulate_command_line(args: argparse.Namespace, values: Mapping[str, Any]) -
             continue
         if s.kind == "bool":
             if not value:
-                argv.append("--no-" + s.flag.removeprefix("--"))
+                argv.append("--no-" + s.cli_flag.removeprefix("--"))
             continue
-        argv += [s.flag, value if s.kind == "string" else repr(value)]
+        argv += [s.cli_flag, value if s.kind == "string" else repr(value)]
     for item in args.set:
         argv += ["--set", item]
     if args.start_ns is not None:
@@ -362,17 +362,19 @@ def _add_simulate(sub: Any, common: argparse.ArgumentParser) -> None:
             continue
         if s.kind == "bool":
             p.add_argument(
-                s.flag,
+                s.cli_flag,
                 dest=s.name,
                 action=argparse.BooleanOptionalAction,
                 default=s.default,
                 help=s.doc,
             )
         elif s.choices:
-            p.add_argument(s.flag, dest=s.name, choices=s.choices, default=s.default, help=s.doc)
+            p.add_argument(
+                s.cli_flag, dest=s.name, choices=s.choices, default=s.default, help=s.doc
+            )
         else:
             p.add_argument(
-                s.flag,
+                s.cli_flag,
                 dest=s.name,
                 type=setting_value(s, high=s.flag_high),
                 default=s.default,

@@ -41,6 +41,7 @@ from cberb_ros.bags.metadata import RELIABLE_QOS
 from cberb_ros.bags.writer import BagWriter
 from cberb_ros.interfaces import (
     DIAGNOSTICS,
+    GYRO_SIM_NODE,
     GYRO_STATUS_SUFFIX,
     GYRO_TOPICS,
     HARDWARE_ID,
@@ -64,7 +65,7 @@ DEFAULT_BLOCK = 65_536
 _SLICE = 4096  # samples per topic written in turn
 MAX_SAMPLES = 200_000_000
 # The status name gyro_sim publishes from the root namespace.
-DIAGNOSTIC_NAME = status_name("/gyro_sim", GYRO_STATUS_SUFFIX)
+DIAGNOSTIC_NAME = status_name(GYRO_SIM_NODE, GYRO_STATUS_SUFFIX)
 
 Progress = Callable[[int], None]
 """Called with the number of samples just written."""

@@ -38,7 +38,15 @@ from ..bags.config import GyroConfig
 from ..bags.errors import BagError
 from ..bags.metadata import QosProfile
 from ..bags.writer import BagWriter
-from ..interfaces import DIAGNOSTICS, GYRO_TOPICS, IMU_DATA_RAW, MODAL_FREQUENCIES, NS_PER_S
+from ..interfaces import (
+    DIAGNOSTICS,
+    GYRO_SIM_NODE,
+    GYRO_TOPICS,
+    IMU_DATA_RAW,
+    MODAL_FREQUENCIES,
+    NS_PER_S,
+)
+from ..sensor.settings import GYRO_SIM, for_node, values_from_diagnostics
 from ._startup import stop_signals
 
 __all__ = ["RecorderNode", "record"]
@@ -50,7 +58,7 @@ _DISCOVERY_PERIOD_S = 0.2
 # after this long the recorder falls back to the diagnostics.
 _PARAMETER_TIMEOUT_S = 5.0
 _CONFIG_NODES_TOPICS = (MODAL_FREQUENCIES, IMU_DATA_RAW)
-DEFAULT_GYRO_NODE = "/gyro_sim"
+DEFAULT_GYRO_NODE = GYRO_SIM_NODE
 # At the end of a short recording the parameter answer may still be on its way.
 _FINAL_CONFIG_WAIT_S = 3.0
 
@@ -116,27 +124,6 @@ def _parameter_value(value: Any) -> Any:
     if t == ParameterType.PARAMETER_STRING:
         return str(value.string_value)
     return None
-
-
-def config_from_diagnostics(values: dict[str, str]) -> dict[str, Any]:
-    """gyro_sim parameters that its diagnostics report (device: the defaults)."""
-    out: dict[str, Any] = {}
-    if "mode_match" in values:
-        out["mode_match"] = values["mode_match"] == "true"
-    for key, name in (
-        ("vdc_sense_v", "vdc_sense"),
-        ("vdc_drive_v", "vdc_drive"),
-        ("quality_factor", "quality_factor"),
-        ("publish_rate_hz", "publish_rate"),
-    ):
-        if key in values:
-            out[name] = float(values[key])
-    if "noise" in values:
-        out["noise"] = values["noise"] == "true"
-    for key in ("sensitive_axis", "frame_id"):
-        if key in values:
-            out[key] = values[key]
-    return out
 
 
 class RecorderNode(Node):
@@ -244,7 +231,7 @@ class RecorderNode(Node):
             if time.monotonic() - self._param_future_t < _PARAMETER_TIMEOUT_S:
                 return
             self._param_future = None  # no answer: ask again
-        names = list(GyroConfig().parameters())
+        names = [s.name for s in for_node(GYRO_SIM)]
         # The publishing node first, then the default gyro_sim name (its client was made at
         # start-up, so its service is usually matched by the time the topics are).
         order = sorted(self._param_clients, key=lambda n: n != self._param_node)
@@ -299,7 +286,7 @@ class RecorderNode(Node):
     def _config_from_diagnostics(self) -> None:
         if not self._diag_values:
             return
-        params = config_from_diagnostics(self._diag_values)
+        params = values_from_diagnostics(self._diag_values)
         self._store_config(
             params,
             f"/diagnostics of {self._param_node or 'gyro_sim'} (device, noise "

@@ -53,6 +53,7 @@ __all__ = [
     "parse_assignments",
     "profile_from",
     "setting",
+    "values_from_diagnostics",
 ]
 
 GYRO_SIM = "gyro_sim"
@@ -86,7 +87,8 @@ class Setting:
         target: where the value goes (see the module docstring); "" means ``name``.
         nodes: the nodes that declare it.
         followed: rate_estimator copies it from a running gyro_sim.
-        flag: the ``cberb simulate`` flag, "" for none (device fields go through ``--set``).
+        flag: the ``cberb simulate`` flag; "" derives it from the name (``--temperature-k``),
+            None gives none (device fields go through ``--set``).
         flag_high: ``cberb simulate``'s own upper bound where it differs (offline rates).
         when: the flag is only written into a command line while this bool setting is true.
         diag_key: key under which diagnostics report it, "" for none.
@@ -105,7 +107,7 @@ class Setting:
     target: str = ""
     nodes: tuple[str, ...] = BOTH
     followed: bool = False
-    flag: str = ""
+    flag: str | None = ""
     flag_high: float | None = None
     when: str = ""
     diag_key: str = ""
@@ -121,6 +123,13 @@ class Setting:
         if isinstance(self.default, float):
             return "double"
         return "string"
+
+    @property
+    def cli_flag(self) -> str:
+        """The ``cberb simulate`` flag of a gyro_sim setting, "" where it has none."""
+        if self.flag is None or GYRO_SIM not in self.nodes:
+            return ""
+        return self.flag or "--" + self.name.replace("_", "-")
 
     @property
     def read_only(self) -> bool:
@@ -223,6 +232,7 @@ def _device_settings() -> list[Setting]:
             low_open=True,
             live=False,
             target=f"device.{f.name}",
+            flag=None,
             notes="checked against the device's physical bounds and pull-in at start-up",
         )
         for f in dataclasses.fields(DeviceParameters)
@@ -566,6 +576,31 @@ def check_vdc_drive(
             f"vdc_drive={float(config['vdc_drive']):g} V is not used while mode_match is true "
             "(the drive bias is chosen to match the modes); set mode_match to false with it"
         )
+
+
+def values_from_diagnostics(values: Mapping[str, str]) -> dict[str, Value]:
+    """gyro_sim's settings that its diagnostics report, by the schema's ``diag_key``.
+
+    The key/value pairs of a DiagnosticStatus are strings; each is read back as its
+    setting's type (``true``/``false`` for a bool). Keys that do not parse are skipped.
+    """
+    out: dict[str, Value] = {}
+    for s in for_node(GYRO_SIM):
+        text = values.get(s.diag_key) if s.diag_key else None
+        if text is None:
+            continue
+        try:
+            if s.kind == "bool":
+                out[s.name] = text == "true"
+            elif s.kind == "double":
+                out[s.name] = float(text)
+            elif s.kind == "integer":
+                out[s.name] = int(text)
+            else:
+                out[s.name] = text
+        except ValueError:
+            continue
+    return out
 
 
 # Docs ------------------------------------------------------------------------------------
