@@ -9,9 +9,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import InstabilityError, ParameterError
-from .reduced import OperatingPoint
+from .reduced import CharacteristicCoefficients, OperatingPoint
 
 __all__ = [
+    "frequencies_from_coefficients",
+    "frequency_pair_scalar",
     "FrequencySweep",
     "coupled_frequencies",
     "all_coupled_frequencies_hz",
@@ -81,9 +83,19 @@ def coupled_frequencies(op: OperatingPoint, omega_rad_s: ArrayLike) -> Frequency
     Uses the lower root 2E / (C2 + sqrt(D)) and the cancellation-free discriminant, so the
     split stays accurate at mode matching. For n_modes > 1 use ``all_coupled_frequencies_hz``.
     """
-    c = op.coefficients
-    w = _rates(omega_rad_s)
-    u = (w * op.time_ref_s) ** 2
+    return frequencies_from_coefficients(op.coefficients, op.time_ref_s, _rates(omega_rad_s))
+
+
+def frequencies_from_coefficients(
+    c: CharacteristicCoefficients, time_ref_s: float, omega_rad_s: ArrayLike
+) -> FrequencySweep:
+    """``coupled_frequencies`` for any coefficients, e.g. a perturbed device's.
+
+    ``c.k_p`` and ``c.k_q`` may be arrays of the rates' shape (a stiffness per sample, as
+    the error model's bias noise and temperature give); nothing is validated here.
+    """
+    w = np.asarray(omega_rad_s, dtype=float)
+    u = (w * time_ref_s) ** 2
     k_p = c.k_p - u * c.a_p
     k_q = c.k_q - u * c.a_q
     gu = u * c.g**2
@@ -95,7 +107,7 @@ def coupled_frequencies(op: OperatingPoint, omega_rad_s: ArrayLike) -> Frequency
         root = np.sqrt(np.where(stable, disc, 0.0))
         x_hi = (c2 + root) / (2 * c.c4)
         x_lo = 2 * e / (c2 + root)
-    scale = 1.0 / (2 * math.pi * op.time_ref_s)
+    scale = 1.0 / (2 * math.pi * time_ref_s)
     # Mean and half-split separately: the split (x2 - x1) / (w1 + w2) = root / (C4 (w1 + w2))
     # keeps full relative accuracy, and the final f_mean -/+ f_half rounds each frequency once,
     # so upper_hz - lower_hz is exact to one unit in the last place of the frequency.
@@ -103,16 +115,55 @@ def coupled_frequencies(op: OperatingPoint, omega_rad_s: ArrayLike) -> Frequency
     w_hi = np.sqrt(np.where(stable, x_hi, 1.0))
     half = np.where(stable, root, 0.0) / (2 * c.c4 * (w_lo + w_hi)) * scale
     mean = 0.5 * (w_lo + w_hi) * scale
-    lower = mean - half
-    upper = mean + half
+    lower = np.asarray(mean - half)
+    upper = np.asarray(mean + half)
     if not np.all(stable):
         # Unstable: frequencies of the complex roots s^2 = -x.
         uc = np.asarray(~stable)
-        rd = np.sqrt(disc[uc].astype(complex))
-        xs = np.stack([(c2[uc] - rd) / (2 * c.c4), (c2[uc] + rd) / (2 * c.c4)])
+        rd = np.sqrt(np.broadcast_to(disc, uc.shape)[uc].astype(complex))
+        c2u = np.broadcast_to(c2, uc.shape)[uc]
+        xs = np.stack([(c2u - rd) / (2 * c.c4), (c2u + rd) / (2 * c.c4)])
         f = np.sort(np.abs(np.sqrt(-xs).imag), axis=0) * scale
+        lower = np.array(np.broadcast_to(lower, uc.shape))
+        upper = np.array(np.broadcast_to(upper, uc.shape))
         lower[uc], upper[uc] = f[0], f[1]
     return FrequencySweep(np.array(w, dtype=float), lower, upper, np.asarray(stable))
+
+
+def frequency_pair_scalar(
+    c: CharacteristicCoefficients,
+    time_ref_s: float,
+    omega_rad_s: float,
+    k_p: float,
+    k_q: float,
+) -> tuple[float, float] | None:
+    """(lower_hz, upper_hz) of one rate with these stiffnesses, in plain floats.
+
+    The same operations in the same order as ``frequencies_from_coefficients`` (IEEE
+    arithmetic rounds each identically), so the pair is bit for bit the vectorised one; the
+    per-sample path of the error model uses it. None where the rate is unstable.
+    """
+    wt = omega_rad_s * time_ref_s
+    u = wt * wt
+    kp = k_p - u * c.a_p
+    kq = k_q - u * c.a_q
+    gu = u * c.g**2
+    e = kp * kq
+    mkq, mkp = c.m_p * kq, c.m_q * kp
+    c2 = mkq + mkp + gu
+    d = mkq - mkp
+    disc = d * d + 2 * gu * (mkq + mkp) + gu * gu
+    if not (e > 0 and c2 > 0 and disc >= 0):
+        return None
+    root = math.sqrt(disc)
+    x_hi = (c2 + root) / (2 * c.c4)
+    x_lo = 2 * e / (c2 + root)
+    scale = 1.0 / (2 * math.pi * time_ref_s)
+    w_lo = math.sqrt(x_lo)
+    w_hi = math.sqrt(x_hi)
+    half = root / (2 * c.c4 * (w_lo + w_hi)) * scale
+    mean = 0.5 * (w_lo + w_hi) * scale
+    return mean - half, mean + half
 
 
 def _state_matrices(op: OperatingPoint, omega: NDArray[np.float64]) -> NDArray[np.complex128]:

@@ -415,3 +415,38 @@ def test_spinning_fe_divergence_band(vdc_drive: float, vdc_sense: float) -> None
     for w in (0.999 * edges[0], 1.001 * edges[1]):
         s = fe.eigs(w)[0]
         assert np.abs(s.real).max() < 1e-6 * np.abs(s).max()
+
+
+def _fe_modal_mass_at_com_kg(device: DeviceParameters, fe: FEModel, vdc: float = 0.0) -> float:
+    """FE first mode's kinetic energy over (omega x_com)^2 / 2: m_line L / (com . v)^2."""
+    k = fe.k - _fe_com_spring(device, fe, vdc) * fe.length**3 / fe.ei * np.outer(fe.com, fe.com)
+    mu, vecs = eigh(fe.m, k)
+    v = vecs[:, -1]  # largest mu: lowest frequency
+    v = v / math.sqrt(float(v @ fe.m @ v))
+    m_line = device.density * device.beam_width * device.beam_thickness
+    return m_line * fe.length / float(fe.com @ v) ** 2
+
+
+@pytest.mark.parametrize("direction", ["sense", "drive"])
+@pytest.mark.parametrize("geometry", ["table1", "rect_section", "wide_body"])
+def test_modal_mass_at_com_matches_fe(geometry: str, direction: str) -> None:
+    """The Brownian formula's modal mass (referred to the body's CoM) against the FE.
+
+    Unbiased, the single-mode model's exact mode is the continuum's (measured ~1e-10);
+    biased, the mode shape changes and four assumed modes follow it (measured ~1e-7).
+    """
+    from cberb_ros.model.sensitivity import modal_mass_at_com_kg
+
+    device = _device(geometry)
+    fe = FEModel(device, direction, rotary_inertia=False)
+    op = OperatingPoint(device, 0.0, 0.0, beam_rotary_inertia=False)
+    assert_allclose(
+        modal_mass_at_com_kg(op, direction), _fe_modal_mass_at_com_kg(device, fe), rtol=1e-7
+    )
+    vdc = 0.8 * exact_pull_in_voltage(device, direction)
+    vd, vs = (0.0, vdc) if direction == "sense" else (vdc, 0.0)
+    fe_r = FEModel(device, direction, rotary_inertia=True)
+    op4 = OperatingPoint(device, vd, vs, n_modes=4)
+    assert_allclose(
+        modal_mass_at_com_kg(op4, direction), _fe_modal_mass_at_com_kg(device, fe_r, vdc), rtol=1e-5
+    )
