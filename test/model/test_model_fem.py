@@ -420,7 +420,7 @@ def test_spinning_fe_divergence_band(vdc_drive: float, vdc_sense: float) -> None
 def _fe_modal_mass_at_com_kg(device: DeviceParameters, fe: FEModel, vdc: float = 0.0) -> float:
     """FE first mode's kinetic energy over (omega x_com)^2 / 2: m_line L / (com . v)^2."""
     k = fe.k - _fe_com_spring(device, fe, vdc) * fe.length**3 / fe.ei * np.outer(fe.com, fe.com)
-    mu, vecs = eigh(fe.m, k)
+    _, vecs = eigh(fe.m, k)
     v = vecs[:, -1]  # largest mu: lowest frequency
     v = v / math.sqrt(float(v @ fe.m @ v))
     m_line = device.density * device.beam_width * device.beam_thickness
