@@ -7,6 +7,8 @@ grid of a publish rate and the diagnostics' status names.
 
 from __future__ import annotations
 
+from typing import Any
+
 __all__ = [
     "AXES",
     "DIAGNOSTICS",
@@ -18,13 +20,20 @@ __all__ = [
     "HARDWARE_ID",
     "IMU",
     "IMU_DATA_RAW",
+    "IMU_TEMPERATURE",
     "MODAL_FREQUENCIES",
     "NS_PER_S",
     "RATE_ESTIMATE",
+    "RECORDED_TOPICS",
     "SPIN_RATE_CMD",
+    "TEMPERATURE",
+    "TEMPERATURE_INPUT",
     "TOPIC_TYPES",
     "UNMEASURED_VARIANCE",
     "VECTOR3_STAMPED",
+    "ZERO_CELSIUS_K",
+    "celsius_to_kelvin",
+    "kelvin_to_celsius",
     "period_ns",
     "status_name",
 ]
@@ -42,6 +51,7 @@ UNMEASURED_VARIANCE = 1.0e6
 VECTOR3_STAMPED = "geometry_msgs/msg/Vector3Stamped"
 IMU = "sensor_msgs/msg/Imu"
 DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
+TEMPERATURE = "sensor_msgs/msg/Temperature"
 
 # --- topics (absolute names, as recorded from the root namespace) ---------------------------
 SPIN_RATE_CMD = "/spin_rate_cmd"
@@ -49,13 +59,19 @@ MODAL_FREQUENCIES = "/modal_frequencies"
 IMU_DATA_RAW = "/imu/data_raw"
 RATE_ESTIMATE = "/rate_estimate"
 DIAGNOSTICS = "/diagnostics"
+IMU_TEMPERATURE = "/imu/temperature"  # gyro_sim's on-chip sensor, every sample
+TEMPERATURE_INPUT = "/temperature"  # the device temperature gyro_sim takes as input
+# The topics replay needs; RECORDED_TOPICS adds what a bag carries beyond them.
 GYRO_TOPICS = (SPIN_RATE_CMD, MODAL_FREQUENCIES, IMU_DATA_RAW, RATE_ESTIMATE, DIAGNOSTICS)
+RECORDED_TOPICS = (*GYRO_TOPICS, IMU_TEMPERATURE)
 TOPIC_TYPES = {
     SPIN_RATE_CMD: VECTOR3_STAMPED,
     MODAL_FREQUENCIES: VECTOR3_STAMPED,
     IMU_DATA_RAW: IMU,
     RATE_ESTIMATE: IMU,
     DIAGNOSTICS: DIAGNOSTIC_ARRAY,
+    IMU_TEMPERATURE: TEMPERATURE,
+    TEMPERATURE_INPUT: TEMPERATURE,
 }
 
 # --- diagnostics ------------------------------------------------------------------------------
@@ -69,6 +85,20 @@ ESTIMATOR_STATUS_SUFFIX = "CBERB rate estimator"
 def status_name(node_fqn: str, suffix: str) -> str:
     """A DiagnosticStatus name: the node's fully-qualified name, then what it is."""
     return f"{node_fqn}: {suffix}"
+
+
+# sensor_msgs/Temperature carries degrees Celsius; the package works in kelvin.
+ZERO_CELSIUS_K = 273.15
+
+
+def kelvin_to_celsius(temperature_k: Any) -> Any:
+    """K to degrees Celsius (a float or an array)."""
+    return temperature_k - ZERO_CELSIUS_K
+
+
+def celsius_to_kelvin(temperature_c: Any) -> Any:
+    """Degrees Celsius to K (a float or an array)."""
+    return temperature_c + ZERO_CELSIUS_K
 
 
 def period_ns(rate_hz: float) -> int:

@@ -89,6 +89,27 @@ def encode_vector3_stamped(
     return _encode(stamps, frame_id, values)
 
 
+def encode_temperature(
+    stamp_ns: npt.ArrayLike, frame_id: str, temperature_c: npt.ArrayLike, variance: npt.ArrayLike
+) -> npt.NDArray[np.uint8]:
+    """Serialise ``sensor_msgs/msg/Temperature`` messages in bulk (degrees Celsius).
+
+    The layout is a header and two float64 (temperature, variance), as Vector3Stamped's is a
+    header and three, so the same encoder writes it.
+
+    Raises:
+        BagError: Shapes disagree, a stamp does not fit int32 seconds, or a NUL in frame_id.
+    """
+    stamps = _as_stamps(stamp_ns)
+    values = np.column_stack(
+        [
+            np.broadcast_to(np.asarray(temperature_c, dtype=float), stamps.shape),
+            np.broadcast_to(np.asarray(variance, dtype=float), stamps.shape),
+        ]
+    )
+    return _encode(stamps, frame_id, _as_f64(values, "temperature", stamps.shape[0], 2))
+
+
 def decode_vector3_stamped(payloads: Payloads) -> Vector3StampedBatch:
     """Deserialise ``geometry_msgs/msg/Vector3Stamped`` payloads of one topic in bulk.
 

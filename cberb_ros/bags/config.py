@@ -8,7 +8,7 @@ input:
 ==========================  =================================================================
 key                         value (all strings, as rosbag2 requires)
 ==========================  =================================================================
-``cberb_ros.format``        layout version of these keys, ``"1"``
+``cberb_ros.format``        layout version of these keys, ``"2"`` (``"1"``: no error sources)
 ``cberb_ros.version``       package version that made the bag
 ``cberb_ros.source``        ``simulate`` (``cberb simulate``) or ``record`` (``cberb record``)
 ``cberb_ros.parameters``    JSON object: the gyro_sim parameter set, by parameter name (device
@@ -54,10 +54,20 @@ from cberb_ros.model.errors import CberbError
 from cberb_ros.model.gyroscopic import coupled_frequencies
 from cberb_ros.model.parameters import DeviceParameters
 from cberb_ros.model.reduced import OperatingPoint
+from cberb_ros.model.thermal import ThermalProperties
 from cberb_ros.sensor.noise import NoiseSettings
 from cberb_ros.sensor.operating import build_operating_point, max_rate_rad_s
 from cberb_ros.sensor.profiles import RateProfile
-from cberb_ros.sensor.settings import DEVICE_NAMES, GYRO_SIM, build, defaults, for_node, setting
+from cberb_ros.sensor.settings import (
+    DEVICE_NAMES,
+    GYRO_SIM,
+    PARTS,
+    build,
+    defaults,
+    for_node,
+    setting,
+)
+from cberb_ros.sensor.temperature import TemperatureSettings
 
 # --- custom_data keys ---------------------------------------------------------------------
 KEY_FORMAT = "cberb_ros.format"
@@ -66,7 +76,17 @@ KEY_SOURCE = "cberb_ros.source"
 KEY_PARAMETERS = "cberb_ros.parameters"
 KEY_OPERATING_POINT = "cberb_ros.operating_point"
 KEY_COMMAND = "cberb_ros.command"
-FORMAT_VERSION = "1"
+FORMAT_VERSION = "2"
+# Bags of layout 1 predate the physical error sources: a parameter they do not carry had no
+# effect then, so it reads back as "off" (not as today's default), and they replay as made.
+LEGACY_VALUES = {
+    "1": {
+        "thermomechanical_noise": False,
+        "bias_noise_v_per_sqrt_hz": 0.0,
+        "bias_flicker_v": 0.0,
+        "bias_drift_v_per_sqrt_s": 0.0,
+    }
+}
 SOURCES = ("simulate", "record")
 
 
@@ -101,6 +121,8 @@ class GyroConfig:
     sensitive_axis: str = _default("sensitive_axis")
     frame_id: str = _default("frame_id")
     profile: RateProfile = field(default_factory=RateProfile)
+    thermal: ThermalProperties = field(default_factory=ThermalProperties)
+    temperature: TemperatureSettings = field(default_factory=TemperatureSettings)
     version: str = __version__
     source: str = "simulate"
     command: str = ""
@@ -164,7 +186,7 @@ class GyroConfig:
         values.update({k: v for k, v in params.items() if k in values})
         try:
             checked = {name: setting(name).check(_from_json(name, v)) for name, v in values.items()}
-            parts: dict[str, Any] = {p: build(p, checked) for p in ("device", "noise", "profile")}
+            parts: dict[str, Any] = {p: build(p, checked) for p in PARTS}
             top: dict[str, Any] = {
                 s.attribute: checked[s.name] for s in for_node(GYRO_SIM) if not s.part
             }
@@ -219,6 +241,8 @@ class GyroConfig:
         if not isinstance(params, dict):
             msg = f"{where}: {KEY_PARAMETERS} is not a JSON object"
             raise BagError(msg)
+        legacy = LEGACY_VALUES.get(custom.get(KEY_FORMAT, FORMAT_VERSION), {})
+        params = {**legacy, **params}
         return cls.from_parameters(
             params,
             source=custom.get(KEY_SOURCE, ""),

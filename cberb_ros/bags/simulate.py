@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from cberb_ros.bags.cdr import encode_imu, encode_vector3_stamped, typestore
+from cberb_ros.bags.cdr import encode_imu, encode_temperature, encode_vector3_stamped, typestore
 from cberb_ros.bags.config import GyroConfig
 from cberb_ros.bags.errors import BagError
 from cberb_ros.bags.mcap_writer import DEFAULT_CHUNK_SIZE_BYTES
@@ -43,15 +43,17 @@ from cberb_ros.interfaces import (
     DIAGNOSTICS,
     GYRO_SIM_NODE,
     GYRO_STATUS_SUFFIX,
-    GYRO_TOPICS,
     HARDWARE_ID,
     IMU_DATA_RAW,
+    IMU_TEMPERATURE,
     MODAL_FREQUENCIES,
     NS_PER_S,
     RATE_ESTIMATE,
+    RECORDED_TOPICS,
     SPIN_RATE_CMD,
     TOPIC_TYPES,
     UNMEASURED_VARIANCE,
+    kelvin_to_celsius,
     period_ns,
     status_name,
 )
@@ -115,7 +117,23 @@ def make_simulator(config: GyroConfig) -> FmGyroSimulator:
     """The simulator gyro_sim builds for this configuration (same seed, same stream)."""
     fs = NS_PER_S / period_ns(config.publish_rate)
     return FmGyroSimulator(
-        config.operating_point(), config.noise, sample_rate_hz=fs, seed=config.seed
+        config.operating_point(),
+        config.noise,
+        sample_rate_hz=fs,
+        seed=config.seed,
+        thermal=config.thermal,
+        temperature=config.temperature,
+    )
+
+
+def estimator_for(config: GyroConfig) -> RateEstimator:
+    """The estimator rate_estimator builds for this configuration."""
+    return RateEstimator(
+        config.operating_point(),
+        config.noise,
+        temperature_k=config.temperature.temperature_k,
+        thermal=config.thermal,
+        compensation=config.temperature.temperature_compensation,
     )
 
 
@@ -124,13 +142,20 @@ class _Encoder:
 
     def __init__(self, config: GyroConfig) -> None:
         self.frame_id = config.frame_id
+        self.temperature_variance = config.temperature.temperature_sensor_noise_k**2
         self.axis = config.axis_index
-        self.estimator = RateEstimator(config.operating_point(), config.noise)
+        self.estimator = estimator_for(config)
 
     def vector_on_axis(self, stamps: npt.NDArray[np.int64], value: npt.NDArray[np.float64]) -> Any:
         xyz = np.zeros((stamps.size, 3))
         xyz[:, self.axis] = value
         return encode_vector3_stamped(stamps, self.frame_id, xyz)
+
+    def temperature(self, stamps: npt.NDArray[np.int64], m: Measurement) -> Any:
+        sensed = m.temperature_k if m.temperature_k is not None else np.full(stamps.size, 300.0)
+        return encode_temperature(
+            stamps, self.frame_id, kelvin_to_celsius(sensed), self.temperature_variance
+        )
 
     def frequencies(self, stamps: npt.NDArray[np.int64], m: Measurement) -> Any:
         xyz = np.column_stack([m.lower_hz, m.upper_hz, m.whirl.astype(np.float64)])
@@ -249,12 +274,13 @@ def simulate_bag(
     if block < 1:
         msg = f"block {block}; allowed: >= 1 sample"
         raise BagError(msg)
-    counts = dict.fromkeys(GYRO_TOPICS, 0)
+    topics = RECORDED_TOPICS
+    counts = dict.fromkeys(topics, 0)
     clamped_total = invalid_total = 0
     with BagWriter(output, chunk_size_bytes=chunk_size_bytes) as bag:
         for key, value in config.custom_data().items():
             bag.set_custom_data(key, value)
-        for topic in GYRO_TOPICS:
+        for topic in topics:
             bag.add_topic(topic, TOPIC_TYPES[topic], qos=[RELIABLE_QOS])
         diag_counts = {"clamped": 0, "invalid": 0}
         totals = {"published": 0, "invalid": 0, "clamped": 0}
@@ -271,6 +297,7 @@ def simulate_bag(
                 SPIN_RATE_CMD: enc.vector_on_axis(stamps, cmd),
                 MODAL_FREQUENCIES: enc.frequencies(stamps, m),
                 IMU_DATA_RAW: enc.imu(stamps_ok, est_ok, m.rate_variance[ok]),
+                IMU_TEMPERATURE: enc.temperature(stamps, m),
                 # rate_estimator's own variance: from the measured pair, not the true one.
                 RATE_ESTIMATE: enc.imu(
                     stamps_ok,
@@ -285,13 +312,14 @@ def simulate_bag(
             for j in range(len(bounds) - 1):
                 a, b = bounds[j], bounds[j + 1]
                 a_ok, b_ok = int(cut[j]), int(cut[j + 1]) if j + 1 < len(cut) else stamps_ok.size
-                for topic in (SPIN_RATE_CMD, MODAL_FREQUENCIES):
+                for topic in (SPIN_RATE_CMD, MODAL_FREQUENCIES, IMU_TEMPERATURE):
                     bag.write_many(topic, stamps[a:b], payloads[topic][a:b])
                 if b_ok > a_ok:
                     for topic in (IMU_DATA_RAW, RATE_ESTIMATE):
                         bag.write_many(topic, stamps_ok[a_ok:b_ok], payloads[topic][a_ok:b_ok])
             counts[SPIN_RATE_CMD] += count
             counts[MODAL_FREQUENCIES] += count
+            counts[IMU_TEMPERATURE] += count
             counts[IMU_DATA_RAW] += int(ok.sum())
             counts[RATE_ESTIMATE] += int(ok.sum())
             clamped_total += int(m.clamped.sum())

@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,6 +29,7 @@ __all__ = [
     "OperatingPoint",
     "DirectionModel",
     "CharacteristicCoefficients",
+    "ReducedPoint",
     "exact_pull_in_voltage",
 ]
 
@@ -323,6 +325,17 @@ class OperatingPoint:
             self.quality_factor,
             self.beam_rotary_inertia,
         )
+
+
+class ReducedPoint(NamedTuple):
+    """What the closed forms read of an operating point: its coefficients and time unit.
+
+    The inversion and the single-mode frequencies take it in place of an ``OperatingPoint``
+    where the stiffnesses differ from the point's own (a perturbed or compensated device).
+    """
+
+    coefficients: CharacteristicCoefficients
+    time_ref_s: float
 
 
 def _generalised_eigh(

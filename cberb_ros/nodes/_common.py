@@ -21,7 +21,13 @@ from sensor_msgs.msg import Imu
 
 from ..interfaces import AXES, HARDWARE_ID, NS_PER_S, UNMEASURED_VARIANCE
 from ..model.errors import CberbError
+from ..model.reduced import OperatingPoint
+from ..model.thermal import ThermalProperties
 from ..sensor.diagnostics import Diagnosis
+from ..sensor.errors import build_error_model
+from ..sensor.noise import NoiseSettings
+from ..sensor.settings import TEMPERATURE_NAMES, temperature_from, thermal_from
+from ..sensor.temperature import TemperatureSettings
 from ._parameters import (
     NOISE_NAMES,
     OP_NAMES,
@@ -143,10 +149,27 @@ class ConfiguredNode(Node):
         # The parameters are valid together: build what depends on them.
         self.op = operating_point_from(self._config)
         self.noise = noise_from(self._config)
+        self.thermal = thermal_from(self._config)
+        self.temperature = temperature_from(self._config)
+        try:
+            self._check_errors(self.op, self.noise, self.thermal, self.temperature)
+        except CberbError as exc:
+            raise StartupError(" ".join(str(exc).split())) from None
 
     @property
     def config(self) -> Mapping[str, Any]:
         return self._config
+
+    def _check_errors(
+        self,
+        op: OperatingPoint,
+        noise: NoiseSettings,
+        thermal: ThermalProperties,
+        temperature: TemperatureSettings,
+    ) -> None:
+        """The error sources are valid at this point (the carrier amplitudes against the gap)."""
+        rate = self._config.get("publish_rate", 200.0)
+        build_error_model(op, noise, thermal, temperature, float(rate))
 
     # Hooks for subclasses ------------------------------------------------------------------
     def _validate_extra(self, candidate: Mapping[str, Any], changed: set[str]) -> dict[str, Any]:
@@ -176,6 +199,15 @@ class ConfiguredNode(Node):
                 check_vdc_drive(candidate, changed, requested, live=self._live)
             if changed & set(NOISE_NAMES):
                 derived["noise"] = noise_from(candidate)
+            if changed & set(TEMPERATURE_NAMES):
+                derived["temperature"] = temperature_from(candidate)
+            if self._live and changed & (OP_NAMES | set(NOISE_NAMES) | set(TEMPERATURE_NAMES)):
+                self._check_errors(
+                    derived.get("op", self.op),
+                    derived.get("noise", self.noise),
+                    self.thermal,
+                    derived.get("temperature", self.temperature),
+                )
             derived.update(self._validate_extra(candidate, changed))
         except (CberbError, ValueError) as exc:
             self._refusal = " ".join(str(exc).split())
@@ -195,6 +227,8 @@ class ConfiguredNode(Node):
             self.op = derived["op"]
         if "noise" in derived:
             self.noise = derived["noise"]
+        if "temperature" in derived:
+            self.temperature = derived["temperature"]
         self._apply(changed, derived)
 
 

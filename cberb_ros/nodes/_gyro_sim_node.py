@@ -14,15 +14,23 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
-from sensor_msgs.msg import Imu
+from sensor_msgs.msg import Imu, Temperature
 
-from ..interfaces import GYRO_STATUS_SUFFIX, NS_PER_S, period_ns, status_name
+from ..interfaces import (
+    GYRO_STATUS_SUFFIX,
+    NS_PER_S,
+    celsius_to_kelvin,
+    kelvin_to_celsius,
+    period_ns,
+    status_name,
+)
 from ..sensor.diagnostics import diagnose, gyro_sim_values
 from ..sensor.measurement import FmGyroSimulator, Sample
 from ..sensor.profiles import RateProfile
 from ..sensor.settings import GYRO_SIM, PROFILE_NAMES
 from ._common import (
     COMMAND_QOS,
+    INPUT_QOS,
     SENSOR_QOS,
     ConfiguredNode,
     ImuTemplate,
@@ -52,8 +60,16 @@ class GyroSimNode(ConfiguredNode):
         self._profile: RateProfile = profile_from(cfg)
         self._period = period_ns(float(cfg["publish_rate"]))
         self._sim = FmGyroSimulator(
-            self.op, self.noise, sample_rate_hz=NS_PER_S / self._period, seed=int(cfg["seed"])
+            self.op,
+            self.noise,
+            sample_rate_hz=NS_PER_S / self._period,
+            seed=int(cfg["seed"]),
+            thermal=self.thermal,
+            temperature=self.temperature,
         )
+        self._temp = Temperature()
+        self._temp.header.frame_id = str(cfg["frame_id"])
+        self._temp.variance = self.temperature.temperature_sensor_noise_k**2
         self._imu = ImuTemplate(str(cfg["frame_id"]), str(cfg["sensitive_axis"]))
         self._freq = Vector3Stamped()
         self._freq.header.frame_id = str(cfg["frame_id"])
@@ -69,10 +85,16 @@ class GyroSimNode(ConfiguredNode):
 
         self._pub_freq = self.create_publisher(Vector3Stamped, "modal_frequencies", SENSOR_QOS)
         self._pub_imu = self.create_publisher(Imu, "imu/data_raw", SENSOR_QOS)
+        self._pub_temp = self.create_publisher(Temperature, "imu/temperature", SENSOR_QOS)
         self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._sub = self.create_subscription(
             Vector3Stamped, "spin_rate_cmd", self._on_command, COMMAND_QOS
         )
+        if self.temperature.temperature_input:
+            self._temp_sub = self.create_subscription(
+                Temperature, "temperature", self._on_temperature, INPUT_QOS
+            )
+        self._temperature_msgs = 0
         self._timer = self.create_timer(self._period / NS_PER_S, self._tick)
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
         self._diag_name = status_name(self.get_fully_qualified_name(), GYRO_STATUS_SUFFIX)
@@ -86,7 +108,11 @@ class GyroSimNode(ConfiguredNode):
 
     def _apply(self, changed: set[str], derived: Mapping[str, Any]) -> None:
         cfg = self.config
-        self._sim.retune(op=derived.get("op"), noise=derived.get("noise"))
+        self._sim.retune(
+            op=derived.get("op"), noise=derived.get("noise"), temperature=derived.get("temperature")
+        )
+        if "temperature" in derived:
+            self._temp.variance = self.temperature.temperature_sensor_noise_k**2
         if "publish_rate" in changed:
             self._period = period_ns(float(cfg["publish_rate"]))
             self._sim.retune(sample_rate_hz=NS_PER_S / self._period)
@@ -102,6 +128,7 @@ class GyroSimNode(ConfiguredNode):
             self._axis = str(cfg["sensitive_axis"])
             self._imu = ImuTemplate(str(cfg["frame_id"]), self._axis)
             self._freq.header.frame_id = str(cfg["frame_id"])
+            self._temp.header.frame_id = str(cfg["frame_id"])
         summary = ", ".join(f"{n}={cfg[n]}" for n in sorted(changed))
         self.get_logger().info(f"applied {summary}")
 
@@ -119,6 +146,20 @@ class GyroSimNode(ConfiguredNode):
             return
         self._command = float(value)
         self._have_command = True
+
+    def _on_temperature(self, msg: Temperature) -> None:
+        value = float(msg.temperature)
+        kelvin = celsius_to_kelvin(value)
+        if not (math.isfinite(value) and kelvin > 0):
+            self._counts["dropped"] += 1
+            self._totals["dropped"] += 1
+            self.get_logger().warning(
+                f"dropped temperature {value!r} degC: not a temperature",
+                throttle_duration_sec=_THROTTLE_S,
+            )
+            return
+        self._sim.set_temperature(kelvin)
+        self._temperature_msgs += 1
 
     def _rate_at(self, stamp_ns: int) -> float:
         if self._have_command or self._profile.kind == "none":
@@ -151,6 +192,10 @@ class GyroSimNode(ConfiguredNode):
         f.vector.y = s.upper_hz
         f.vector.z = float(s.whirl)
         self._pub_freq.publish(f)
+        t = self._temp
+        t.header.stamp = stamp
+        t.temperature = kelvin_to_celsius(s.temperature_k)
+        self._pub_temp.publish(t)
         if s.valid:
             self._pub_imu.publish(self._imu.fill(stamp, s.rate_estimate_rad_s, s.rate_variance))
             self._totals["published"] += 1

@@ -22,9 +22,9 @@ from rclpy.clock import Clock, ClockType
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_parameter_events
 from rclpy.task import Future
-from sensor_msgs.msg import Imu
+from sensor_msgs.msg import Imu, Temperature
 
-from ..interfaces import ESTIMATOR_STATUS_SUFFIX, status_name
+from ..interfaces import ESTIMATOR_STATUS_SUFFIX, celsius_to_kelvin, status_name
 from ..sensor.diagnostics import diagnose
 from ..sensor.estimation import RateEstimator, VarianceCache
 from ..sensor.settings import ESTIMATOR
@@ -35,6 +35,7 @@ __all__ = ["RateEstimatorNode"]
 
 _THROTTLE_S = 5.0
 _SYNC_PERIOD_S = 0.5
+_SENSED_KEEP = 256  # sensed temperatures kept, by stamp, to pair with their frequencies
 
 
 def _resolve_node_name(name: str, namespace: str) -> str:
@@ -54,7 +55,7 @@ class RateEstimatorNode(ConfiguredNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("rate_estimator", _specs(), **kwargs)
         cfg = self.config
-        self._estimator = RateEstimator(self.op, self.noise)
+        self._estimator = self._make_estimator()
         self._variance = VarianceCache(self._estimator, measured_rate=True)
         self._imu = ImuTemplate(str(cfg["frame_id"]), str(cfg["sensitive_axis"]))
         self._last_rate = 0.0
@@ -87,13 +88,28 @@ class RateEstimatorNode(ConfiguredNode):
             self._sync_timer = self.create_timer(
                 _SYNC_PERIOD_S, self._sync, clock=Clock(clock_type=ClockType.STEADY_TIME)
             )
+        self._sensed: dict[tuple[int, int], float] = {}
+        self._sensed_last = self.temperature.temperature_k
+        self._temp_sub: Any = None
+        self._watch_temperature()
         self._live = True
+
+    def _make_estimator(self) -> RateEstimator:
+        t = self.temperature
+        return RateEstimator(
+            self.op,
+            self.noise,
+            temperature_k=t.temperature_k,
+            thermal=self.thermal,
+            compensation=t.temperature_compensation,
+        )
 
     # Parameters ----------------------------------------------------------------------------
     def _apply(self, changed: set[str], derived: Mapping[str, Any]) -> None:
         cfg = self.config
-        if "op" in derived or "noise" in derived:
-            self._estimator = RateEstimator(self.op, self.noise)
+        if "op" in derived or "noise" in derived or "temperature" in derived:
+            self._estimator = self._make_estimator()
+            self._watch_temperature()
             self._variance = VarianceCache(self._estimator, measured_rate=True)
         if changed & {"frame_id", "sensitive_axis"}:
             self._imu = ImuTemplate(str(cfg["frame_id"]), str(cfg["sensitive_axis"]))
@@ -152,6 +168,24 @@ class RateEstimatorNode(ConfiguredNode):
 
         future.add_done_callback(done)
 
+    # Temperature -------------------------------------------------------------------------
+    def _watch_temperature(self) -> None:
+        """With compensation on, follow gyro_sim's on-chip sensor (``imu/temperature``)."""
+        if self._temp_sub is None and self.temperature.temperature_compensation:
+            self._temp_sub = self.create_subscription(
+                Temperature, "imu/temperature", self._on_temperature, INPUT_QOS
+            )
+
+    def _on_temperature(self, msg: Temperature) -> None:
+        kelvin = celsius_to_kelvin(float(msg.temperature))
+        if not (math.isfinite(kelvin) and kelvin > 0):
+            return
+        # By stamp: the frequencies of the same sample may arrive before or after it.
+        self._sensed[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = kelvin
+        self._sensed_last = kelvin
+        if len(self._sensed) > _SENSED_KEEP:
+            self._sensed.pop(next(iter(self._sensed)))
+
     # Estimation ----------------------------------------------------------------------------
     def _drop(self, text: str) -> None:
         self._dropped += 1
@@ -165,7 +199,12 @@ class RateEstimatorNode(ConfiguredNode):
                 f"dropped modal_frequencies ({lo!r}, {hi!r}, whirl {z!r}): not a measurement"
             )
             return
-        rate, ok = self._estimator.estimate_scalar(lo, hi, int(z))
+        if self._estimator.compensation:
+            key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+            sensed = self._sensed.get(key, self._sensed_last)
+            rate, ok = self._estimator.estimate_scalar_at(lo, hi, int(z), sensed)
+        else:
+            rate, ok = self._estimator.estimate_scalar(lo, hi, int(z))
         if not ok:
             self._drop(
                 f"dropped modal_frequencies lower={lo:.9g} Hz, upper={hi:.9g} Hz: no rate "

@@ -8,16 +8,26 @@ estimate at a rate, propagated from the split noise through the inversion itself
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..model.gyroscopic import coupled_frequencies
+from ..model.gyroscopic import (
+    coupled_frequencies,
+    frequencies_from_coefficients,
+    frequency_pair_scalar,
+)
 from ..model.inversion import invert_rate_scalar, invert_rate_unchecked
-from ..model.reduced import OperatingPoint
+from ..model.reduced import OperatingPoint, ReducedPoint
+from ..model.sensitivity import coefficients_at, stiffness_temperature_derivative
+from ..model.thermal import SILICON, ThermalProperties
+from .errors import tracker_densities
 from .noise import NoiseSettings
 
 __all__ = [
     "FLOOR_SIGMAS",
+    "split_std_hz",
     "VARIANCE_REFRESH_REL",
     "RateEstimator",
     "VARIANCE_FLOOR_RAD2_S2",
@@ -39,22 +49,57 @@ VARIANCE_FLOOR_RAD2_S2 = 1e-12
 VARIANCE_REFRESH_REL = 1e-3
 
 
+def split_std_hz(op: OperatingPoint, noise: NoiseSettings, temperature_k: float = 300.0) -> float:
+    """Standard deviation of the measured split (two independent trackers), Hz.
+
+    Each tracker's white density (readout and Brownian, ``errors.tracker_densities``) through
+    its first-order low-pass (noise bandwidth pi B / 2). 0 for the ideal sensor.
+    """
+    if not noise.enabled:
+        return 0.0
+    lo, hi = tracker_densities(op, noise, temperature_k)
+    if lo == hi:
+        return math.sqrt(2.0) * lo * math.sqrt(0.5 * math.pi * noise.tracker_bandwidth_hz)
+    return math.hypot(lo, hi) * math.sqrt(0.5 * math.pi * noise.tracker_bandwidth_hz)
+
+
 class RateEstimator:
     """Inverts measured frequency pairs at one operating point; precomputes the rest split.
+
+    With ``compensation`` the ``*_at`` methods invert with the device's stiffnesses at a
+    sensed temperature (first order in it, ``model.sensitivity``) instead of the reference.
 
     Args:
         op: the operating point the frequencies were measured at.
         noise: the trackers' noise, for the zero-rate floor and the variance.
+        temperature_k: temperature of the Brownian noise in the variance, K.
+        thermal: the material's temperature coefficients (for compensation).
+        compensation: invert at the sensed temperature.
     """
 
-    def __init__(self, op: OperatingPoint, noise: NoiseSettings) -> None:
+    def __init__(
+        self,
+        op: OperatingPoint,
+        noise: NoiseSettings,
+        *,
+        temperature_k: float = 300.0,
+        thermal: ThermalProperties = SILICON,
+        compensation: bool = False,
+    ) -> None:
         self.op = op
         self.noise = noise
         zero = coupled_frequencies(op, 0.0)
         self.zero_rate_split_hz = float(zero.split_hz)
         self.zero_rate_mean_hz = float(0.5 * (zero.lower_hz + zero.upper_hz))
-        self.split_std_hz = noise.split_std_hz
+        self.split_std_hz = split_std_hz(op, noise, temperature_k)
         self._floor_tol_hz = FLOOR_SIGMAS * self.split_std_hz + _FLOOR_REL * self.zero_rate_mean_hz
+        self.thermal = thermal
+        self.compensation = compensation
+        if compensation:
+            self._dk_dt = (
+                stiffness_temperature_derivative(op, "sense", thermal),
+                stiffness_temperature_derivative(op, "drive", thermal),
+            )
 
     def estimate(
         self, lower_hz: ArrayLike, upper_hz: ArrayLike, whirl: ArrayLike
@@ -90,6 +135,75 @@ class RateEstimator:
             and split <= self.zero_rate_split_hz
             and split >= self.zero_rate_split_hz - self._floor_tol_hz
             and abs(mean - self.zero_rate_mean_hz) <= _MEAN_REL * self.zero_rate_mean_hz
+        )
+        return (0.0, True) if floor else (rate, False)
+
+    # Temperature compensation ---------------------------------------------------------------
+    def _compensated(self, temperature_k: ArrayLike) -> ReducedPoint:
+        dt = np.asarray(temperature_k, dtype=float) - self.thermal.reference_temperature_k
+        c = self.op.coefficients
+        kp = c.k_p + self._dk_dt[0] * dt
+        kq = c.k_q + self._dk_dt[1] * dt
+        return ReducedPoint(coefficients_at(self.op, k_p=kp, k_q=kq), self.op.time_ref_s)  # type: ignore[arg-type]
+
+    def estimate_at(
+        self, lower_hz: ArrayLike, upper_hz: ArrayLike, whirl: ArrayLike, temperature_k: ArrayLike
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """``estimate`` with compensation at the sensed temperatures (one per pair)."""
+        if not self.compensation:
+            return self.estimate(lower_hz, upper_hz, whirl)
+        point = self._compensated(temperature_k)
+        lo = np.asarray(lower_hz, dtype=float)
+        hi = np.asarray(upper_hz, dtype=float)
+        rate, valid = invert_rate_unchecked(point, lo, hi, whirl)  # type: ignore[arg-type]
+        if np.all(valid):
+            return rate, valid
+        zero = frequencies_from_coefficients(
+            point.coefficients, point.time_ref_s, np.zeros_like(lo)
+        )
+        zsplit = zero.upper_hz - zero.lower_hz
+        zmean = 0.5 * (zero.lower_hz + zero.upper_hz)
+        tol = FLOOR_SIGMAS * self.split_std_hz + _FLOOR_REL * zmean
+        with np.errstate(invalid="ignore"):
+            split = hi - lo
+            mean = 0.5 * (lo + hi)
+            floor = (
+                ~valid
+                & (lo > 0)
+                & (split <= zsplit)
+                & (split >= zsplit - tol)
+                & (np.abs(mean - zmean) <= _MEAN_REL * zmean)
+            )
+        return np.asarray(np.where(floor, 0.0, rate)), np.asarray(valid | floor)
+
+    def estimate_scalar_at(
+        self, lower_hz: float, upper_hz: float, whirl: float, temperature_k: float
+    ) -> tuple[float, bool]:
+        """``estimate_at`` for one pair in plain floats, bit for bit the same."""
+        if not self.compensation:
+            return self.estimate_scalar(lower_hz, upper_hz, whirl)
+        c0 = self.op.coefficients
+        dt = float(temperature_k) - self.thermal.reference_temperature_k
+        kp = c0.k_p + self._dk_dt[0] * dt
+        kq = c0.k_q + self._dk_dt[1] * dt
+        point = ReducedPoint(coefficients_at(self.op, k_p=kp, k_q=kq), self.op.time_ref_s)
+        rate, valid = invert_rate_scalar(point, lower_hz, upper_hz, whirl)  # type: ignore[arg-type]
+        if valid:
+            return rate, True
+        zero = frequency_pair_scalar(point.coefficients, point.time_ref_s, 0.0, kp, kq)
+        if zero is None:
+            return rate, False
+        zsplit = zero[1] - zero[0]
+        zmean = 0.5 * (zero[0] + zero[1])
+        tol = FLOOR_SIGMAS * self.split_std_hz + _FLOOR_REL * zmean
+        lo, hi = float(lower_hz), float(upper_hz)
+        split = hi - lo
+        mean = 0.5 * (lo + hi)
+        floor = (
+            lo > 0
+            and split <= zsplit
+            and split >= zsplit - tol
+            and abs(mean - zmean) <= _MEAN_REL * zmean
         )
         return (0.0, True) if floor else (rate, False)
 

@@ -16,12 +16,21 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..model.errors import ParameterError
-from ..model.gyroscopic import coupled_frequencies, whirl_sign
+from ..model.gyroscopic import (
+    coupled_frequencies,
+    frequencies_from_coefficients,
+    frequency_pair_scalar,
+    whirl_sign,
+)
 from ..model.parameters import check_finite
 from ..model.reduced import OperatingPoint
+from ..model.sensitivity import coefficients_at
+from ..model.thermal import SILICON, ThermalProperties
+from .errors import ErrorModel, ErrorStream, build_error_model, tracker_densities
 from .estimation import RateEstimator, VarianceCache
 from .noise import NoiseSettings
 from .operating import max_rate_rad_s
+from .temperature import TemperatureSettings
 
 __all__ = ["FmGyroSimulator", "Measurement", "Sample"]
 
@@ -40,6 +49,7 @@ class Sample(NamedTuple):
     valid: bool
     rate_variance: float  # rad^2/s^2, predicted for the estimate
     clamped: bool
+    temperature_k: float = 300.0  # what the on-chip sensor reads
 
 
 @dataclass(frozen=True)
@@ -54,6 +64,7 @@ class Measurement:
     valid: NDArray[np.bool_]
     rate_variance: NDArray[np.float64]
     clamped: NDArray[np.bool_]
+    temperature_k: NDArray[np.float64] | None = None  # sensed; None: not recorded
 
     def __len__(self) -> int:
         return int(self.rate_rad_s.size)
@@ -69,6 +80,7 @@ class Measurement:
             bool(self.valid[i]),
             float(self.rate_variance[i]),
             bool(self.clamped[i]),
+            300.0 if self.temperature_k is None else float(self.temperature_k[i]),
         )
 
 
@@ -89,11 +101,21 @@ class FmGyroSimulator:
     so at mode matching its estimate is unbiased around zero. The estimate is
     ``RateEstimator.estimate`` (``invert_rate_unchecked``), the path ``rate_estimator`` uses.
 
+    The physical error sources (``errors``): each tracker's white noise is its readout's and
+    its mode's Brownian noise together; the bias references' deviations dV and the
+    temperature T move the single-mode stiffnesses, k_p + dk_p/dV dV_s + dk_p/dT (T - T_ref)
+    and likewise k_q, so the true frequencies f_k are the closed form at those stiffnesses,
+    while the estimator inverts with the nominal ones (or, with temperature compensation, at
+    the sensed temperature). A mode-matching loop, when on, adds a drive-bias correction
+    that holds the point's rest detuning, through a first-order loop of its bandwidth.
+
     Args:
         op: operating point.
-        noise: tracker noise; ``NoiseSettings(enabled=False)`` is the ideal sensor.
+        noise: error sources; ``NoiseSettings(enabled=False)`` is the ideal sensor.
         sample_rate_hz: sample rate, Hz.
-        seed: seed of the random stream (None: fresh entropy).
+        seed: seed of the random streams (None: fresh entropy).
+        thermal: the material's temperature coefficients.
+        temperature: the device's temperature, its sensor, compensation, tracking.
     """
 
     def __init__(
@@ -103,9 +125,12 @@ class FmGyroSimulator:
         *,
         sample_rate_hz: float = 200.0,
         seed: int | None = 0,
+        thermal: ThermalProperties = SILICON,
+        temperature: TemperatureSettings | None = None,
     ) -> None:
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
             raise ParameterError(f"seed={seed!r}; allowed: an integer >= 0 or None")
+        self._seed = seed
         self._rng = np.random.default_rng(seed)
         self._buffer = np.empty((0, _COLUMNS))
         self._pos = 0
@@ -119,20 +144,55 @@ class FmGyroSimulator:
         self._ideal: Sample | None = None
         self._op = op
         self._noise = noise if noise is not None else NoiseSettings()
+        self._thermal = thermal
+        self._temperature = temperature if temperature is not None else TemperatureSettings()
         self._fs = check_finite("sample_rate_hz", sample_rate_hz, unit="Hz", positive=True)
+        # Temperature: T_k = base + rate (k - k0) / fs; mode-matching correction (V, drive).
+        self._k = 0
+        self._t_base = self._temperature.temperature_k
+        self._t_k0 = 0
+        self._track = 0.0
+        self._stream: ErrorStream | None = None
         self._configure()
 
     # Configuration -------------------------------------------------------------------------
     def _configure(self) -> None:
         n = self._noise
-        self._estimator = RateEstimator(self._op, n)
+        t = self._temperature
+        self._estimator = RateEstimator(
+            self._op,
+            n,
+            temperature_k=t.temperature_k,
+            thermal=self._thermal,
+            compensation=t.temperature_compensation,
+        )
         self._variance = VarianceCache(self._estimator, measured_rate=False)
         self._max_rate = max_rate_rad_s(self._op)
         phi = n.pole(self._fs)
         self._phi = phi
         self._gain = 1.0 - phi
-        self._noise_gain = math.sqrt(max(0.0, 1.0 - phi * phi)) * n.frequency_std_hz
+        bw = math.sqrt(0.5 * math.pi * n.tracker_bandwidth_hz) if n.enabled else 0.0
+        lo, hi = tracker_densities(self._op, n, t.temperature_k)
+        root = math.sqrt(max(0.0, 1.0 - phi * phi))
+        self._noise_gain = (root * (lo * bw), root * (hi * bw))
         self._drift_step = n.drift_hz_per_sqrt_s * math.sqrt(1.0 / self._fs)
+        em = build_error_model(self._op, n, self._thermal, t, self._fs)
+        self._errors = em
+        if self._stream is None:
+            self._stream = ErrorStream(em, self._seed)
+        else:
+            self._stream.retune(em)
+        c = self._op.coefficients
+        self._perturbed = em.perturbed
+        self._k0 = (c.k_p, c.k_q)
+        self._dk = (em.dk_p_dv_per_v, em.dk_p_dt_per_k, em.dk_q_dv_per_v, em.dk_q_dt_per_k)
+        g_mm = 1.0 - math.exp(-2.0 * math.pi * t.mode_match_tracking_bandwidth_hz / self._fs)
+        # The loop drives the rest detuning m_p k_q - m_q k_p back to the point's own.
+        self._track_gain = (
+            (-g_mm / (c.m_p * em.dk_q_dv_per_v), 1.0 - g_mm)
+            if em.tracking and em.dk_q_dv_per_v != 0.0
+            else None
+        )
         self._last_rate = None
 
     def retune(
@@ -141,12 +201,18 @@ class FmGyroSimulator:
         op: OperatingPoint | None = None,
         noise: NoiseSettings | None = None,
         sample_rate_hz: float | None = None,
+        temperature: TemperatureSettings | None = None,
     ) -> None:
-        """Change the operating point, noise or sample rate, keeping the random stream.
+        """Change the operating point, noise, sample rate or temperature settings.
 
-        A new operating point relocks the trackers on the next sample (no transient from
-        the old frequencies); noise and drift states carry on.
+        The random streams carry on. A new operating point relocks the trackers on the next
+        sample (no transient from the old frequencies); noise and drift states carry on. A
+        new ``temperature_k`` restarts the ramp from it.
         """
+        if temperature is not None and temperature != self._temperature:
+            if temperature.temperature_k != self._temperature.temperature_k:
+                self.set_temperature(temperature.temperature_k)
+            self._temperature = temperature
         if sample_rate_hz is not None:
             self._fs = check_finite("sample_rate_hz", sample_rate_hz, unit="Hz", positive=True)
         if op is not None and op != self._op:
@@ -158,9 +224,23 @@ class FmGyroSimulator:
             self._noise = noise
         self._configure()
 
+    def set_temperature(self, temperature_k: float) -> None:
+        """The device's temperature from now on (an input topic, a new setting); the ramp
+        continues from it."""
+        self._t_base = check_finite("temperature_k", temperature_k, unit="K", positive=True)
+        self._t_k0 = self._k
+
     @property
     def op(self) -> OperatingPoint:
         return self._op
+
+    @property
+    def errors(self) -> ErrorModel:
+        return self._errors
+
+    @property
+    def temperature(self) -> TemperatureSettings:
+        return self._temperature
 
     @property
     def noise(self) -> NoiseSettings:
@@ -228,19 +308,38 @@ class FmGyroSimulator:
             self._ideal = None
         applied, clamped = self._last_applied
         f_lo, f_hi, base, var = self._last_true
-        if not self._noise.enabled:
+        noisy = self._noise.enabled
+        if not (noisy or self._perturbed):
             if self._ideal is None:
                 est, ok = self._estimator.estimate_scalar(f_lo, f_hi, base)
-                self._ideal = Sample(applied, f_lo, f_hi, base, est, ok, var, clamped)
+                self._ideal = Sample(applied, f_lo, f_hi, base, est, ok, var, clamped, self._t_base)
             return self._ideal
+        k = self._k
+        self._k = k + 1
+        dvs = dvd = tn = 0.0
+        if noisy:
+            assert self._stream is not None
+            dvs, dvd, tn = self._stream.next()
+        temp = self._t_base + self._temperature.temperature_rate_k_per_s * (
+            (k - self._t_k0) / self._fs
+        )
+        sensed = temp + tn
+        if self._perturbed:
+            pair = self._perturbed_pair(applied, dvs, dvd, temp)
+            if pair is not None:
+                f_lo, f_hi = pair
+        if not noisy:
+            est, ok = self._estimator.estimate_scalar_at(f_lo, f_hi, base, sensed)
+            return Sample(applied, f_lo, f_hi, base, est, ok, var, clamped, sensed)
         w = self._row()
         if self._sig is None:
             self._sig = (f_lo, f_hi)
-        phi, g, c = self._phi, self._gain, self._noise_gain
+        phi, g = self._phi, self._gain
+        c_lo, c_hi = self._noise_gain
         s_lo = g * f_lo + phi * self._sig[0]
         s_hi = g * f_hi + phi * self._sig[1]
-        n_lo = c * w[0] + phi * self._noise_state[0]
-        n_hi = c * w[1] + phi * self._noise_state[1]
+        n_lo = c_lo * w[0] + phi * self._noise_state[0]
+        n_hi = c_hi * w[1] + phi * self._noise_state[1]
         self._drift = float(self._drift + self._drift_step * w[2])
         self._sig = (s_lo, s_hi)
         self._noise_state = (float(n_lo), float(n_hi))
@@ -249,8 +348,27 @@ class FmGyroSimulator:
         whirl = base if base != 0 else 1
         if lo > hi:
             lo, hi, whirl = hi, lo, -whirl
-        est, valid = self._estimator.estimate_scalar(lo, hi, whirl)
-        return Sample(applied, lo, hi, whirl, est, valid, var, clamped)
+        est, valid = self._estimator.estimate_scalar_at(lo, hi, whirl, sensed)
+        return Sample(applied, lo, hi, whirl, est, valid, var, clamped, sensed)
+
+    def _perturbed_pair(
+        self, rate: float, dvs: float, dvd: float, temp: float
+    ) -> tuple[float, float] | None:
+        """True (lower, upper) at these bias deviations and temperature; the loop steps."""
+        a_pv, a_pt, a_qv, a_qt = self._dk
+        dt = temp - self._thermal.reference_temperature_k
+        dkp = a_pv * dvs + a_pt * dt
+        dkq0 = a_qv * dvd + a_qt * dt
+        dkq = dkq0 + a_qv * self._track
+        kp0, kq0 = self._k0
+        kp = kp0 + dkp
+        kq = kq0 + dkq
+        if self._track_gain is not None:
+            c = self._op.coefficients
+            m0 = (c.m_p * (kq0 + dkq0) - c.m_q * kp) - c.delta0
+            b0, pole = self._track_gain
+            self._track = b0 * m0 + pole * self._track
+        return frequency_pair_scalar(self._op.coefficients, self._op.time_ref_s, rate, kp, kq)
 
     def simulate(self, rate_rad_s: ArrayLike) -> Measurement:
         """Samples at every rate of a 1-D array (one per sample period), vectorised.
@@ -267,20 +385,39 @@ class FmGyroSimulator:
         base = whirl_sign(self._op, rate)
         var = self._estimator.variance_from_pair(sweep.lower_hz, sweep.upper_hz)
         self._last_rate = None
-        if n == 0 or not self._noise.enabled:
-            lo, hi, whirl = sweep.lower_hz, sweep.upper_hz, base
+        noisy = self._noise.enabled
+        f_lo, f_hi = sweep.lower_hz, sweep.upper_hz
+        if n == 0 or not (noisy or self._perturbed):
+            sensed = np.full(n, self._t_base)
+        else:
+            ks = np.arange(self._k, self._k + n, dtype=np.int64)
+            self._k += n
+            if noisy:
+                assert self._stream is not None
+                dvs, dvd, tn = self._stream.take(n)
+            else:
+                dvs = dvd = tn = np.zeros(n)
+            temp = self._t_base + self._temperature.temperature_rate_k_per_s * (
+                (ks - self._t_k0) / self._fs
+            )
+            sensed = temp + tn
+            if self._perturbed:
+                f_lo, f_hi = self._perturbed_pairs(rate, dvs, dvd, temp, f_lo, f_hi)
+        if n == 0 or not noisy:
+            lo, hi, whirl = f_lo, f_hi, base
         else:
             from scipy.signal import lfilter  # lazily: a slow import the nodes never need
 
             w = self._draw(n)
             if self._sig is None:
-                self._sig = (float(sweep.lower_hz[0]), float(sweep.upper_hz[0]))
+                self._sig = (float(f_lo[0]), float(f_hi[0]))
             phi = self._phi
+            c_lo, c_hi = self._noise_gain
             x = np.empty((n, 4))
-            x[:, 0] = self._gain * sweep.lower_hz
-            x[:, 1] = self._gain * sweep.upper_hz
-            x[:, 2] = self._noise_gain * w[:, 0]
-            x[:, 3] = self._noise_gain * w[:, 1]
+            x[:, 0] = self._gain * f_lo
+            x[:, 1] = self._gain * f_hi
+            x[:, 2] = c_lo * w[:, 0]
+            x[:, 3] = c_hi * w[:, 1]
             state = np.array([self._sig[0], self._sig[1], *self._noise_state])
             y = lfilter([1.0], [1.0, -phi], x, axis=0, zi=(phi * state)[None, :])[0]
             drift = np.cumsum(np.concatenate([[self._drift], self._drift_step * w[:, 2]]))[1:]
@@ -294,7 +431,7 @@ class FmGyroSimulator:
             hi = np.where(swapped, a, b)
             nz = np.where(base == 0, 1, base)
             whirl = np.where(swapped, -nz, nz).astype(np.int8)
-        est, ok = self._estimator.estimate(lo, hi, whirl)
+        est, ok = self._estimator.estimate_at(lo, hi, whirl, sensed)
         return Measurement(
             rate_rad_s=rate,
             lower_hz=np.asarray(lo, dtype=float),
@@ -304,4 +441,41 @@ class FmGyroSimulator:
             valid=np.asarray(ok, dtype=bool),
             rate_variance=np.asarray(var, dtype=float),
             clamped=clamped,
+            temperature_k=np.asarray(sensed, dtype=float),
         )
+
+    def _perturbed_pairs(
+        self,
+        rate: NDArray[np.float64],
+        dvs: NDArray[np.float64],
+        dvd: NDArray[np.float64],
+        temp: NDArray[np.float64],
+        f_lo: NDArray[np.float64],
+        f_hi: NDArray[np.float64],
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``_perturbed_pair`` over arrays, the same operations (bit for bit)."""
+        from scipy.signal import lfilter
+
+        a_pv, a_pt, a_qv, a_qt = self._dk
+        dt = temp - self._thermal.reference_temperature_k
+        dkp = a_pv * dvs + a_pt * dt
+        dkq0 = a_qv * dvd + a_qt * dt
+        kp0, kq0 = self._k0
+        kp = kp0 + dkp
+        c = self._op.coefficients
+        if self._track_gain is not None:
+            m0 = (c.m_p * (kq0 + dkq0) - c.m_q * kp) - c.delta0
+            b0, pole = self._track_gain
+            y = lfilter([b0], [1.0, -pole], m0, zi=[pole * self._track])[0]
+            track = np.concatenate([[self._track], y[:-1]])
+            self._track = float(y[-1])
+        else:
+            track = np.zeros_like(dkq0)
+        kq = kq0 + (dkq0 + a_qv * track)
+        sweep = frequencies_from_coefficients(
+            coefficients_at(self._op, k_p=kp, k_q=kq),  # type: ignore[arg-type]
+            self._op.time_ref_s,
+            rate,
+        )
+        ok = sweep.stable
+        return np.where(ok, sweep.lower_hz, f_lo), np.where(ok, sweep.upper_hz, f_hi)

@@ -26,9 +26,11 @@ from ..interfaces import AXES
 from ..model.errors import ParameterError
 from ..model.parameters import DeviceParameters
 from ..model.reduced import OperatingPoint
+from ..model.thermal import ThermalProperties
 from .noise import NoiseSettings
 from .operating import build_operating_point
 from .profiles import PROFILE_KINDS, RateProfile
+from .temperature import TemperatureSettings
 
 __all__ = [
     "BIAS_NAMES",
@@ -39,6 +41,9 @@ __all__ = [
     "MIN_PUBLISH_RATE_HZ",
     "NOISE_NAMES",
     "OP_NAMES",
+    "PARTS",
+    "TEMPERATURE_NAMES",
+    "THERMAL_NAMES",
     "PROFILE_NAMES",
     "SETTINGS",
     "Setting",
@@ -52,6 +57,8 @@ __all__ = [
     "parameter_table",
     "parse_assignments",
     "profile_from",
+    "temperature_from",
+    "thermal_from",
     "setting",
     "values_from_diagnostics",
 ]
@@ -246,6 +253,40 @@ _PULL_IN = "0 <= V < pull-in (34.3 V for Table 1)"
 SETTINGS: tuple[Setting, ...] = (
     *_device_settings(),
     Setting(
+        "youngs_modulus_tc_per_k",
+        -60e-6,
+        "temperature coefficient of Young's modulus (silicon; Hopcroft et al. 2010)",
+        unit="1/K",
+        low=-1e-3,
+        high=1e-3,
+        live=False,
+        target="thermal.youngs_modulus_tc_per_k",
+        flag=None,
+    ),
+    Setting(
+        "thermal_expansion_per_k",
+        2.6e-6,
+        "linear thermal expansion of the device and its gap (silicon; Okada and Tokumaru 1984)",
+        unit="1/K",
+        low=-1e-3,
+        high=1e-3,
+        live=False,
+        target="thermal.thermal_expansion_per_k",
+        flag=None,
+    ),
+    Setting(
+        "reference_temperature_k",
+        300.0,
+        "temperature at which the device parameters (Table 1) hold",
+        unit="K",
+        low=0.0,
+        low_open=True,
+        high=1000.0,
+        live=False,
+        target="thermal.reference_temperature_k",
+        flag=None,
+    ),
+    Setting(
         "quality_factor",
         1.0e4,
         "quality factor Q of every mode (the PLL trackers lock to the undamped frequency; "
@@ -343,6 +384,154 @@ SETTINGS: tuple[Setting, ...] = (
         flag="--tracker-bandwidth",
         when="noise",
         notes="tracker lag 1/(2πB); per-tracker std = density × √(πB/2)",
+    ),
+    Setting(
+        "thermomechanical_noise",
+        True,
+        "Brownian frequency noise of each self-sustained mode, S_f = f0 kB T / (2 pi Q E_c)",
+        target="noise.thermomechanical_noise",
+        followed=True,
+        when="noise",
+        notes="adds to each tracker's readout noise; false leaves the readout alone",
+    ),
+    Setting(
+        "amplitude_drive_m",
+        0.2e-6,
+        "carrier amplitude of the drive mode at the end body's centre of mass",
+        unit="m",
+        low=1e-12,
+        high=1e-3,
+        target="noise.amplitude_drive_m",
+        followed=True,
+        when="noise",
+        notes="refused where it comes, with the static deflection, within a third of the gap",
+    ),
+    Setting(
+        "amplitude_sense_m",
+        0.2e-6,
+        "carrier amplitude of the sense mode at the end body's centre of mass",
+        unit="m",
+        low=1e-12,
+        high=1e-3,
+        target="noise.amplitude_sense_m",
+        followed=True,
+        when="noise",
+        notes="refused where it comes, with the static deflection, within a third of the gap",
+    ),
+    Setting(
+        "bias_noise_v_per_sqrt_hz",
+        50e-9,
+        "white noise density of each bias reference",
+        unit="V/sqrt(Hz)",
+        low=0.0,
+        high=1e-3,
+        target="noise.bias_noise_v_per_sqrt_hz",
+        followed=True,
+        when="noise",
+    ),
+    Setting(
+        "bias_flicker_v",
+        0.2e-6,
+        "1/f noise of each bias reference: the flat floor of its Allan deviation",
+        unit="V",
+        low=0.0,
+        high=1e-2,
+        target="noise.bias_flicker_v",
+        followed=True,
+        when="noise",
+        notes="streamed as 8 first-order processes a decade apart (0.01 s to 1e5 s)",
+    ),
+    Setting(
+        "bias_drift_v_per_sqrt_s",
+        50e-9,
+        "random-walk density of each bias reference",
+        unit="V/sqrt(s)",
+        low=0.0,
+        high=1e-3,
+        target="noise.bias_drift_v_per_sqrt_s",
+        followed=True,
+        when="noise",
+    ),
+    Setting(
+        "bias_reference_shared",
+        False,
+        "drive and sense biases come from one reference (one noise realisation in volts)",
+        target="noise.bias_reference_shared",
+        followed=True,
+        when="noise",
+        notes="false: two independent references, as two bias DACs give",
+    ),
+    Setting(
+        "temperature_k",
+        300.0,
+        "temperature of the device",
+        unit="K",
+        low=1.0,
+        high=1000.0,
+        target="temperature.temperature_k",
+        followed=True,
+        diag_key="temperature_k",
+        notes="moves E and the dimensions (thermal_*); the `temperature` topic overrides it "
+        "when temperature_input is true",
+    ),
+    Setting(
+        "temperature_rate_k_per_s",
+        0.0,
+        "temperature ramp from the start of the run",
+        unit="K/s",
+        low=-10.0,
+        high=10.0,
+        target="temperature.temperature_rate_k_per_s",
+        nodes=(GYRO_SIM,),
+        flag="--temperature-rate",
+    ),
+    Setting(
+        "temperature_input",
+        False,
+        "take the device temperature from the `temperature` topic (sensor_msgs/Temperature)",
+        live=False,
+        target="temperature.temperature_input",
+        nodes=(GYRO_SIM,),
+        flag=None,
+    ),
+    Setting(
+        "temperature_sensor_noise_k",
+        0.01,
+        "standard deviation of the on-chip temperature sensor, per sample",
+        unit="K",
+        low=0.0,
+        high=10.0,
+        target="temperature.temperature_sensor_noise_k",
+        nodes=(GYRO_SIM,),
+        notes="published on imu/temperature with each sample",
+    ),
+    Setting(
+        "temperature_compensation",
+        False,
+        "the estimator inverts with the model at the sensed temperature",
+        target="temperature.temperature_compensation",
+        followed=True,
+        diag_key="temperature_compensation",
+        notes="off by default: the output shows the device's own temperature coefficients",
+    ),
+    Setting(
+        "mode_match_tracking",
+        False,
+        "a tuning loop retunes the drive bias to hold the modes matched as they drift",
+        target="temperature.mode_match_tracking",
+        nodes=(GYRO_SIM,),
+        notes="only with mode_match; it sees the device's true detuning, as a pilot-tone loop does",
+    ),
+    Setting(
+        "mode_match_tracking_bandwidth_hz",
+        0.1,
+        "bandwidth of the mode-matching loop",
+        unit="Hz",
+        low=0.0,
+        low_open=True,
+        high=1000.0,
+        target="temperature.mode_match_tracking_bandwidth_hz",
+        nodes=(GYRO_SIM,),
     ),
     Setting(
         "sensitive_axis",
@@ -474,6 +663,8 @@ def _names(part: str) -> tuple[str, ...]:
 DEVICE_NAMES = _names("device")
 NOISE_NAMES = _names("noise")
 PROFILE_NAMES = _names("profile")
+THERMAL_NAMES = _names("thermal")
+TEMPERATURE_NAMES = _names("temperature")
 BIAS_NAMES = ("mode_match", "vdc_sense", "vdc_drive", "quality_factor")
 # Everything that changes the operating point (and so must be checked against pull-in).
 OP_NAMES = frozenset((*DEVICE_NAMES, *BIAS_NAMES))
@@ -500,18 +691,27 @@ def _converted(s: Setting, value: Any) -> Value:
 
 _FACTORIES: dict[str, Any] = {
     "device": DeviceParameters,
+    "thermal": ThermalProperties,
     "noise": NoiseSettings,
+    "temperature": TemperatureSettings,
     "profile": RateProfile,
 }
+PARTS = tuple(_FACTORIES)
 
 
 def build(part: str, values: Mapping[str, Any]) -> Any:
-    """The object ``part`` (``device``, ``noise``, ``profile``) built from setting values.
+    """The object ``part`` (``device``, ``noise``, ...) built from setting values.
+
+    A name ``values`` lacks takes its default (a node that does not declare it).
 
     Raises:
-        ParameterError: a value the object refuses; KeyError: a missing name.
+        ParameterError: a value the object refuses.
     """
-    kwargs = {s.attribute: _converted(s, values[s.name]) for s in SETTINGS if s.part == part}
+    kwargs = {
+        s.attribute: _converted(s, values.get(s.name, s.default))
+        for s in SETTINGS
+        if s.part == part
+    }
     return _FACTORIES[part](**kwargs)
 
 
@@ -528,6 +728,16 @@ def noise_from(values: Mapping[str, Any]) -> NoiseSettings:
 def profile_from(values: Mapping[str, Any]) -> RateProfile:
     profile: RateProfile = build("profile", values)
     return profile
+
+
+def thermal_from(values: Mapping[str, Any]) -> ThermalProperties:
+    thermal: ThermalProperties = build("thermal", values)
+    return thermal
+
+
+def temperature_from(values: Mapping[str, Any]) -> TemperatureSettings:
+    temperature: TemperatureSettings = build("temperature", values)
+    return temperature
 
 
 def operating_point_from(values: Mapping[str, Any]) -> OperatingPoint:

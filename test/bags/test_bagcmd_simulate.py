@@ -23,8 +23,10 @@ from cberb_ros.interfaces import (
     DIAGNOSTICS,
     GYRO_TOPICS,
     IMU_DATA_RAW,
+    IMU_TEMPERATURE,
     MODAL_FREQUENCIES,
     RATE_ESTIMATE,
+    RECORDED_TOPICS,
     SPIN_RATE_CMD,
     TOPIC_TYPES,
     period_ns,
@@ -75,10 +77,13 @@ def test_simulate_cli_writes_every_gyro_topic(
         IMU_DATA_RAW: 400,
         RATE_ESTIMATE: 400,
         DIAGNOSTICS: 1,
+        IMU_TEMPERATURE: 400,
     }
     assert out["operating_point"]["vdc_sense_v"] == 5.0  # mode-matched at the default 5 V
     with BagReader(tmp_path / "b") as reader:
-        assert {t: i.msgtype for t, i in reader.topics.items()} == TOPIC_TYPES
+        assert {t: i.msgtype for t, i in reader.topics.items()} == {
+            t: TOPIC_TYPES[t] for t in RECORDED_TOPICS
+        }
         assert all(i.offered_qos_profiles for i in reader.topics.values())
         custom = reader.read_custom_data()
     config = GyroConfig.from_custom_data(custom)
@@ -214,7 +219,7 @@ def test_progress_bar_goes_to_stderr(tmp_path: Path, capsys: pytest.CaptureFixtu
     out, err = capsys.readouterr()
     assert code == 0
     assert "cberb simulate" in err and "sample" in err
-    assert "message_count: 80" in out
+    assert "message_count: 100" in out  # 20 samples x 5 topics, no diagnostics before 1 s
 
 
 def test_simulate_replay_and_the_cli_do_not_import_rclpy() -> None:

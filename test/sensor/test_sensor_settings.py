@@ -9,8 +9,10 @@ import pytest
 
 from cberb_ros.model.errors import ParameterError
 from cberb_ros.model.parameters import DeviceParameters
+from cberb_ros.model.thermal import ThermalProperties
 from cberb_ros.sensor import NoiseSettings, RateProfile
 from cberb_ros.sensor import settings as st
+from cberb_ros.sensor.temperature import TemperatureSettings
 
 
 def test_names_are_unique_and_nodes_known() -> None:
@@ -29,15 +31,18 @@ def test_declaration_order_puts_device_before_biases_and_mode_match_before_vdc_d
 
 
 def test_every_target_is_a_field_of_its_object() -> None:
-    fields = {
-        "device": {f.name for f in dataclasses.fields(DeviceParameters)},
-        "noise": {f.name for f in dataclasses.fields(NoiseSettings)},
-        "profile": {f.name for f in dataclasses.fields(RateProfile)},
+    factories = {
+        "device": DeviceParameters,
+        "thermal": ThermalProperties,
+        "noise": NoiseSettings,
+        "temperature": TemperatureSettings,
+        "profile": RateProfile,
     }
-    for s in st.SETTINGS:
-        if s.part:
-            assert s.attribute in fields[s.part], s.name
-    assert {s.attribute for s in st.SETTINGS if s.part == "device"} == fields["device"]
+    assert set(st.PARTS) == set(factories)
+    for part, cls in factories.items():
+        fields = {f.name for f in dataclasses.fields(cls)}
+        # Every field of every part is a setting, and every setting a field.
+        assert {s.attribute for s in st.SETTINGS if s.part == part} == fields, part
 
 
 def test_defaults_build_the_default_objects() -> None:
@@ -45,7 +50,7 @@ def test_defaults_build_the_default_objects() -> None:
     assert st.device_from(values) == DeviceParameters()
     assert st.noise_from(values) == NoiseSettings()
     assert st.profile_from(values) == RateProfile()
-    for part in ("device", "noise", "profile"):
+    for part in st.PARTS:
         obj = st.build(part, values)
         assert st.part_values(obj, part) == {
             s.name: values[s.name] for s in st.SETTINGS if s.part == part
@@ -126,6 +131,8 @@ def test_followed_and_diagnostics_keys() -> None:
         "vdc_drive",
         *st.NOISE_NAMES,
         "sensitive_axis",
+        "temperature_k",
+        "temperature_compensation",
     }
     keys = [s.diag_key for s in st.SETTINGS if s.diag_key]
     assert len(keys) == len(set(keys))
