@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 3000017483
+    nanoseconds: 2982947416
   starting_time:
-    nanoseconds_since_epoch: 1797289251506738115
-  message_count: 776
+    nanoseconds_since_epoch: 1797328289666734648
+  message_count: 1190
   topics_with_message_count:
   - topic_metadata:
       name: /modal_frequencies
@@ -28,7 +28,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d4829622288cbb443886e7ea94ea5671a3b1be6bab4ad04224432a65f7d7887a
-    message_count: 301
+    message_count: 300
   - topic_metadata:
       name: /imu/data_raw
       type: sensor_msgs/msg/Imu
@@ -50,29 +50,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_7d9a00ff131080897a5ec7e26e315954b8eae3353c3f995c55faf71574000b5b
-    message_count: 298
-  - topic_metadata:
-      name: /diagnostics
-      type: diagnostic_msgs/msg/DiagnosticArray
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: unknown
-        depth: 0
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-    message_count: 5
+    message_count: 296
   - topic_metadata:
       name: /rate_estimate
       type: sensor_msgs/msg/Imu
@@ -94,7 +72,66 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_7d9a00ff131080897a5ec7e26e315954b8eae3353c3f995c55faf71574000b5b
-    message_count: 172
+    message_count: 295
+  - topic_metadata:
+      name: /diagnostics
+      type: diagnostic_msgs/msg/DiagnosticArray
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
+    message_count: 6
+  - topic_metadata:
+      name: /imu/temperature
+      type: sensor_msgs/msg/Temperature
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_72514a14126ab9f8a9abec974c78e5610a367b59db5da355ff1fb982d5bad4b8
+    message_count: 293
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -102,25 +139,31 @@ rosbag2_bagfile_information:
   files:
   - path: live_sine_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797289251506738115
+      nanoseconds_since_epoch: 1797328289666734648
     duration:
-      nanoseconds: 3000017483
-    message_count: 776
+      nanoseconds: 2982947416
+    message_count: 1190
   custom_data:
-    cberb_ros.format: '1'
+    cberb_ros.format: '2'
     cberb_ros.version: 0.1.0
     cberb_ros.source: record
-    cberb_ros.parameters: '{"beam_length": 0.0004, "beam_thickness": 1e-05, "beam_width":
-      1e-05, "body_length": 0.0001, "body_thickness": 1e-05, "body_width": 0.0002,
+    cberb_ros.parameters: '{"amplitude_drive_m": 2e-07, "amplitude_sense_m": 2e-07,
+      "beam_length": 0.0004, "beam_thickness": 1e-05, "beam_width": 1e-05, "bias_drift_v_per_sqrt_s":
+      5e-08, "bias_flicker_v": 2e-07, "bias_noise_v_per_sqrt_hz": 5e-08, "bias_reference_shared":
+      false, "body_length": 0.0001, "body_thickness": 1e-05, "body_width": 0.0002,
       "density": 2330.0, "drift_hz_per_sqrt_s": 0.0001, "eccentricity": 5e-05, "electrode_width":
-      1e-05, "frame_id": "imu_link", "gap": 2e-06, "mode_match": true, "noise": true,
-      "permittivity": 8.854e-12, "profile": "sine", "profile_amplitude": 2.0, "profile_offset":
-      0.0, "profile_period": 1.0, "publish_rate": 100.0, "quality_factor": 10000.0,
-      "seed": 3, "sensitive_axis": "x", "tracker_bandwidth_hz": 50.0, "vdc_drive":
-      10.0, "vdc_sense": 5.0, "white_noise_hz_per_sqrt_hz": 0.0001, "youngs_modulus":
-      160000000000.0}'
+      1e-05, "frame_id": "imu_link", "gap": 2e-06, "mode_match": true, "mode_match_tracking":
+      false, "mode_match_tracking_bandwidth_hz": 0.1, "noise": true, "permittivity":
+      8.854e-12, "profile": "sine", "profile_amplitude": 2.0, "profile_offset": 0.0,
+      "profile_period": 1.0, "publish_rate": 100.0, "quality_factor": 10000.0, "reference_temperature_k":
+      300.0, "seed": 3, "sensitive_axis": "x", "temperature_compensation": false,
+      "temperature_input": false, "temperature_k": 300.0, "temperature_rate_k_per_s":
+      0.0, "temperature_sensor_noise_k": 0.01, "thermal_expansion_per_k": 2.6e-06,
+      "thermomechanical_noise": true, "tracker_bandwidth_hz": 50.0, "vdc_drive": 10.0,
+      "vdc_sense": 5.0, "white_noise_hz_per_sqrt_hz": 0.0001, "youngs_modulus": 160000000000.0,
+      "youngs_modulus_tc_per_k": -6e-05}'
     cberb_ros.command: cberb record bags/live_sine --duration 3.0 --topics /spin_rate_cmd
-      /modal_frequencies /imu/data_raw /rate_estimate /diagnostics
+      /modal_frequencies /imu/data_raw /rate_estimate /diagnostics /imu/temperature
     cberb_ros.operating_point: '{"vdc_drive_v": 12.21009272303785, "vdc_sense_v":
       5.0, "quality_factor": 10000.0, "zero_rate_lower_hz": 14843.594721737789, "zero_rate_upper_hz":
       14843.594721737792, "zero_rate_split_hz": 3.637978807091713e-12, "max_rate_rad_s":

@@ -15,16 +15,17 @@ from pathlib import Path
 from typing import Any
 
 from cberb_ros.argtypes import non_negative_float, positive_float, setting_value, voltage
-from cberb_ros.bags.config import GYRO_TOPICS, GyroConfig, command_line
+from cberb_ros.bags.config import GyroConfig, command_line
 from cberb_ros.bags.errors import BagError
+from cberb_ros.interfaces import RECORDED_TOPICS
 from cberb_ros.sensor.profiles import PROFILE_KINDS
 from cberb_ros.sensor.settings import (
     GYRO_SIM,
     Setting,
     defaults,
     for_node,
-    parse_assignments,
     setting,
+    values_from_options,
 )
 
 SIMULATE_PROFILES = tuple(k for k in PROFILE_KINDS if k != "none")
@@ -71,8 +72,7 @@ def simulate_command_line(args: argparse.Namespace, values: Mapping[str, Any]) -
         if s.when and not values[s.when]:
             continue
         if s.kind == "bool":
-            if not value:
-                argv.append("--no-" + s.cli_flag.removeprefix("--"))
+            argv.append(s.cli_flag if value else "--no-" + s.cli_flag.removeprefix("--"))
             continue
         argv += [s.cli_flag, value if s.kind == "string" else repr(value)]
     for item in args.set:
@@ -88,22 +88,14 @@ def config_from_args(args: argparse.Namespace) -> GyroConfig:
 
     Flags first, then ``--set NAME=VALUE`` (any gyro_sim setting, device fields included).
     """
-    if args.mode_match and args.vdc_drive is not None:
-        msg = (
-            f"--mode-match chooses the drive bias; --vdc-drive {args.vdc_drive:g} V cannot be "
-            "given with it (give --vdc-drive V --vdc-sense V, or --mode-match [--vdc-sense V])"
-        )
-        raise BagCommandError(msg)
-    values = defaults(GYRO_SIM)
-    for s in _flag_settings():
-        if s.name not in _BIASES:
-            values[s.name] = getattr(args, s.name)
-    values["mode_match"] = args.vdc_drive is None
-    if args.vdc_drive is not None:
-        values["vdc_drive"] = args.vdc_drive
-    if args.vdc_sense is not None:
-        values["vdc_sense"] = args.vdc_sense
-    values.update(parse_assignments(args.set, GYRO_SIM))
+    flags = {s.name: getattr(args, s.name) for s in _flag_settings() if s.name not in _BIASES}
+    values = values_from_options(
+        vdc_drive=args.vdc_drive,
+        vdc_sense=args.vdc_sense,
+        mode_match=args.mode_match,
+        assignments=args.set,
+        base={**defaults(GYRO_SIM), **flags},
+    )
     return GyroConfig.from_parameters(
         values, source="simulate", command=simulate_command_line(args, values)
     )
@@ -247,7 +239,7 @@ def cmd_record(args: argparse.Namespace) -> dict[str, Any]:
     if out.exists():
         msg = f"{out}: exists already; a bag is only recorded into a new directory"
         raise BagCommandError(msg)
-    topics = [t if t.startswith("/") else "/" + t for t in (args.topics or GYRO_TOPICS)]
+    topics = [t if t.startswith("/") else "/" + t for t in (args.topics or RECORDED_TOPICS)]
     recorder = _ros("recorder")
     import os
 
@@ -417,7 +409,7 @@ def _add_record(sub: Any, common: argparse.ArgumentParser) -> None:
         "--topics",
         nargs="+",
         metavar="TOPIC",
-        help=f"topics to record (default: {' '.join(GYRO_TOPICS)})",
+        help=f"topics to record (default: {' '.join(RECORDED_TOPICS)})",
     )
     p.add_argument("--quiet", action="store_true", help="no progress line")
     p.set_defaults(handler=cmd_record)

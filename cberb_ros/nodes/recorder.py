@@ -41,10 +41,10 @@ from ..bags.writer import BagWriter
 from ..interfaces import (
     DIAGNOSTICS,
     GYRO_SIM_NODE,
-    GYRO_TOPICS,
     IMU_DATA_RAW,
     MODAL_FREQUENCIES,
     NS_PER_S,
+    RECORDED_TOPICS,
 )
 from ..sensor.settings import GYRO_SIM, for_node, values_from_diagnostics
 from ._startup import stop_signals
@@ -310,7 +310,7 @@ class RecorderNode(Node):
 def record(
     output: str | Path,
     *,
-    topics: Sequence[str] = GYRO_TOPICS,
+    topics: Sequence[str] = RECORDED_TOPICS,
     duration_s: float | None = None,
     progress_period_s: float = 0.5,
     command: str = "",

@@ -49,18 +49,31 @@ VARIANCE_FLOOR_RAD2_S2 = 1e-12
 VARIANCE_REFRESH_REL = 1e-3
 
 
-def split_std_hz(op: OperatingPoint, noise: NoiseSettings, temperature_k: float = 300.0) -> float:
+def split_std_hz(
+    op: OperatingPoint,
+    noise: NoiseSettings,
+    temperature_k: float = 300.0,
+    sample_rate_hz: float | None = None,
+) -> float:
     """Standard deviation of the measured split (two independent trackers), Hz.
 
-    Each tracker's white density (readout and Brownian, ``errors.tracker_densities``) through
-    its first-order low-pass (noise bandwidth pi B / 2). 0 for the ideal sensor.
+    Each tracker's white density d (readout and Brownian, ``errors.tracker_densities``)
+    through its first-order low-pass: variance d^2 pi B / 2 in continuous time (noise
+    bandwidth pi B / 2), or, sampled at ``sample_rate_hz`` as the simulator does (the
+    density kept, see ``FmGyroSimulator``), d^2 fs / 2 (1 - phi) / (1 + phi) with
+    phi = exp(-2 pi B / fs); the two agree for fs >> B. 0 for the ideal sensor.
     """
     if not noise.enabled:
         return 0.0
     lo, hi = tracker_densities(op, noise, temperature_k)
+    if sample_rate_hz is None:
+        band = 0.5 * math.pi * noise.tracker_bandwidth_hz
+    else:
+        phi = noise.pole(sample_rate_hz)
+        band = 0.5 * sample_rate_hz * (1.0 - phi) / (1.0 + phi)
     if lo == hi:
-        return math.sqrt(2.0) * lo * math.sqrt(0.5 * math.pi * noise.tracker_bandwidth_hz)
-    return math.hypot(lo, hi) * math.sqrt(0.5 * math.pi * noise.tracker_bandwidth_hz)
+        return math.sqrt(2.0) * lo * math.sqrt(band)
+    return math.hypot(lo, hi) * math.sqrt(band)
 
 
 class RateEstimator:
@@ -75,6 +88,7 @@ class RateEstimator:
         temperature_k: temperature of the Brownian noise in the variance, K.
         thermal: the material's temperature coefficients (for compensation).
         compensation: invert at the sensed temperature.
+        sample_rate_hz: the pairs' sample rate, for the variance (None: fs >> B).
     """
 
     def __init__(
@@ -85,13 +99,17 @@ class RateEstimator:
         temperature_k: float = 300.0,
         thermal: ThermalProperties = SILICON,
         compensation: bool = False,
+        sample_rate_hz: float | None = None,
     ) -> None:
         self.op = op
         self.noise = noise
         zero = coupled_frequencies(op, 0.0)
         self.zero_rate_split_hz = float(zero.split_hz)
         self.zero_rate_mean_hz = float(0.5 * (zero.lower_hz + zero.upper_hz))
+        # The zero-rate floor uses the continuous-time spread (as rate_estimator, which does
+        # not know the sample rate, does); the variance the spread at the sample rate.
         self.split_std_hz = split_std_hz(op, noise, temperature_k)
+        self._variance_std_hz = split_std_hz(op, noise, temperature_k, sample_rate_hz)
         self._floor_tol_hz = FLOOR_SIGMAS * self.split_std_hz + _FLOOR_REL * self.zero_rate_mean_hz
         self.thermal = thermal
         self.compensation = compensation
@@ -223,7 +241,7 @@ class RateEstimator:
         where the split is quadratic in the rate (mismatched modes) it stays finite and honest.
         """
         r = np.atleast_1d(np.abs(np.asarray(rate_rad_s, dtype=float)))
-        if self.split_std_hz == 0.0:
+        if self._variance_std_hz == 0.0:
             return np.asarray(np.full(r.shape, VARIANCE_FLOOR_RAD2_S2))
         sweep = coupled_frequencies(self.op, r)
         return self.variance_from_pair(sweep.lower_hz, sweep.upper_hz)
@@ -232,14 +250,14 @@ class RateEstimator:
         """``rate_variance`` at the rate that produces this (true or estimated) pair."""
         lo = np.atleast_1d(np.asarray(lower_hz, dtype=float))
         hi = np.atleast_1d(np.asarray(upper_hz, dtype=float))
-        if self.split_std_hz == 0.0:
+        if self._variance_std_hz == 0.0:
             return np.asarray(np.full(np.broadcast(lo, hi).shape, VARIANCE_FLOOR_RAD2_S2))
         # Non-finite input (refused upstream, but possible here) maps to the floor below.
         with np.errstate(invalid="ignore", over="ignore"):
             mean = 0.5 * (lo + hi)
             split = hi - lo
-            up = self._magnitude(mean, split + self.split_std_hz)
-            down = self._magnitude(mean, split - self.split_std_hz)
+            up = self._magnitude(mean, split + self._variance_std_hz)
+            down = self._magnitude(mean, split - self._variance_std_hz)
             var = (0.5 * (up - down)) ** 2
         return np.asarray(
             np.maximum(

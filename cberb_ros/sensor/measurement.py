@@ -91,7 +91,7 @@ class FmGyroSimulator:
     upper frequencies f_k and the tracker pole phi = exp(-2 pi B / fs):
 
         tracked_k = phi tracked_{k-1} + (1 - phi) f_k        (tracker lag, both modes)
-        noise_k   = phi noise_{k-1} + sqrt(1 - phi^2) sigma w_k   (independent per mode)
+        noise_k   = phi noise_{k-1} + (1 - phi) d sqrt(fs / 2) w_k   (independent per mode)
         drift_k   = drift_{k-1} + drift_density sqrt(dt) w'_k      (common to both modes)
 
     and the reported pair is the sorted tracked + noise + drift. The whirl sign is the model's
@@ -165,16 +165,20 @@ class FmGyroSimulator:
             temperature_k=t.temperature_k,
             thermal=self._thermal,
             compensation=t.temperature_compensation,
+            sample_rate_hz=self._fs,
         )
         self._variance = VarianceCache(self._estimator, measured_rate=False)
         self._max_rate = max_rate_rad_s(self._op)
         phi = n.pole(self._fs)
         self._phi = phi
         self._gain = 1.0 - phi
-        bw = math.sqrt(0.5 * math.pi * n.tracker_bandwidth_hz) if n.enabled else 0.0
+        # White frequency noise of one-sided density d, sampled at fs, is a sequence of
+        # variance d^2 fs / 2; through the tracker's own low-pass (1 - phi) / (1 - phi z^-1)
+        # its low-frequency density stays d whatever fs (the ARW does not depend on the
+        # sample rate), and its variance tends to d^2 pi B / 2 for fs >> B.
+        nyquist = math.sqrt(0.5 * self._fs) if n.enabled else 0.0
         lo, hi = tracker_densities(self._op, n, t.temperature_k)
-        root = math.sqrt(max(0.0, 1.0 - phi * phi))
-        self._noise_gain = (root * (lo * bw), root * (hi * bw))
+        self._noise_gain = ((1.0 - phi) * (lo * nyquist), (1.0 - phi) * (hi * nyquist))
         self._drift_step = n.drift_hz_per_sqrt_s * math.sqrt(1.0 / self._fs)
         em = build_error_model(self._op, n, self._thermal, t, self._fs)
         self._errors = em

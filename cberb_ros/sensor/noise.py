@@ -18,11 +18,12 @@ class NoiseSettings:
     Each tracker (for example a PLL locked to one mode) reports its mode's frequency through a
     first-order low-pass of bandwidth ``tracker_bandwidth_hz``: the reported frequency follows
     the true one with time constant 1 / (2 pi B), and the tracker's white frequency noise of
-    one-sided density ``white_noise_hz_per_sqrt_hz`` leaves a per-sample standard deviation
-    n sqrt(pi B / 2) (the equivalent noise bandwidth of a first-order low-pass), whatever the
-    sample rate. The two trackers' white noise is independent. The drift is a random walk of
-    density ``drift_hz_per_sqrt_s`` common to both modes (temperature moves both frequencies
-    together), so it moves the frequencies but cancels in the split and hence in the rate.
+    one-sided density ``white_noise_hz_per_sqrt_hz`` keeps that density at low frequency
+    whatever the sample rate (so the angle random walk does not depend on it); its
+    per-sample standard deviation is n sqrt(pi B / 2) for a sample rate well above B. The
+    two trackers' white noise is independent. The drift is a random walk of density
+    ``drift_hz_per_sqrt_s`` common to both modes, so it moves the frequencies but nearly
+    cancels in the split and hence in the rate.
 
     The physical sources (see ``cberb_ros.sensor.errors``): each mode runs as a
     self-sustained oscillator whose Brownian motion adds the white frequency noise

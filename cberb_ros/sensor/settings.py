@@ -61,6 +61,7 @@ __all__ = [
     "thermal_from",
     "setting",
     "values_from_diagnostics",
+    "values_from_options",
 ]
 
 GYRO_SIM = "gyro_sim"
@@ -904,6 +905,40 @@ def parse_assignments(items: Iterable[str] | None, node: str = GYRO_SIM) -> dict
             )
         out[name] = s.check(_parse_text(s, text.strip()))
     return out
+
+
+def values_from_options(
+    *,
+    vdc_drive: float | None,
+    vdc_sense: float | None,
+    mode_match: bool,
+    assignments: Iterable[str] | None,
+    base: Mapping[str, Any] | None = None,
+) -> dict[str, Value]:
+    """gyro_sim setting values from the CLI's bias options and ``--set`` items.
+
+    One rule for every subcommand (simulate, budget, replay): ``--vdc-drive V`` chooses a
+    mismatched point, without it the drive bias is matched; ``--mode-match`` says so
+    explicitly and cannot come with ``--vdc-drive``. ``--set`` comes last and takes any
+    gyro_sim setting. ``base`` (default: the defaults) supplies what the options leave.
+
+    Raises:
+        ParameterError: --mode-match with --vdc-drive, or a refused ``--set`` item.
+    """
+    if mode_match and vdc_drive is not None:
+        raise ParameterError(
+            f"--mode-match chooses the drive bias; --vdc-drive {vdc_drive:g} V cannot be "
+            "given with it (give --vdc-drive V --vdc-sense V, or --mode-match [--vdc-sense V])"
+        )
+    values: dict[str, Value] = dict(defaults(GYRO_SIM) if base is None else base)
+    if base is None or vdc_drive is not None or mode_match:
+        values["mode_match"] = vdc_drive is None
+    if vdc_drive is not None:
+        values["vdc_drive"] = vdc_drive
+    if vdc_sense is not None:
+        values["vdc_sense"] = vdc_sense
+    values.update(parse_assignments(assignments, GYRO_SIM))
+    return values
 
 
 def _parse_text(s: Setting, text: str) -> Any:

@@ -20,6 +20,7 @@ from cberb_ros.model import (
     split_slope_hz_per_rad_s,
 )
 from cberb_ros.sensor import IDEAL, FmGyroSimulator, NoiseSettings, RateEstimator, max_rate_rad_s
+from cberb_ros.sensor.estimation import split_std_hz
 
 FIELDS = ("rate_rad_s", "lower_hz", "upper_hz", "whirl", "rate_estimate_rad_s", "valid", "clamped")
 
@@ -65,8 +66,10 @@ def test_noise_std_matches_prediction(matched: OperatingPoint) -> None:
     assert m.valid.all()
     std = float(np.std(m.rate_estimate_rad_s))
     predicted = math.sqrt(m.rate_variance[0])
-    # Independent prediction: sqrt(2) sigma_f through the local sensitivity.
-    sigma_f = 1e-3 * math.sqrt(math.pi * 50.0 / 2.0)
+    # Independent prediction: sqrt(2) sigma_f through the local sensitivity, with each
+    # tracker's per-sample spread at 200 Hz: density^2 fs / 2 (1 - phi) / (1 + phi).
+    phi = math.exp(-2 * math.pi * 50.0 / 200.0)
+    sigma_f = 1e-3 * math.sqrt(0.5 * 200.0 * (1 - phi) / (1 + phi))
     by_slope = math.sqrt(2.0) * sigma_f / float(split_slope_hz_per_rad_s(matched, 2.0))
     by_gain = math.sqrt(2.0) * sigma_f * float(rate_noise_gain_rad_s_per_hz(matched, 2.0))
     assert_allclose(predicted, by_slope, rtol=1e-6)
@@ -75,11 +78,28 @@ def test_noise_std_matches_prediction(matched: OperatingPoint) -> None:
     assert_allclose(float(np.mean(m.rate_estimate_rad_s)), 2.0, atol=4 * predicted / math.sqrt(50))
 
 
-def test_split_std_independent_of_sample_rate(matched: OperatingPoint) -> None:
-    noise = NoiseSettings(white_noise_hz_per_sqrt_hz=1e-3, drift_hz_per_sqrt_s=0.0)
+def test_split_density_independent_of_sample_rate(matched: OperatingPoint) -> None:
+    """The split's low-frequency density (hence the ARW) is the tracker's, at any rate.
+
+    Sampling changes only the per-sample spread: d^2 fs / 2 (1 - phi) / (1 + phi), which
+    tends to d^2 pi B / 2 for fs >> B (a per-sample Gaussian would keep the spread and
+    change the density instead).
+    """
+    noise = NoiseSettings(
+        white_noise_hz_per_sqrt_hz=1e-3, drift_hz_per_sqrt_s=0.0, thermomechanical_noise=False
+    )
+    densities = []
     for fs in (100.0, 1000.0):
-        m = FmGyroSimulator(matched, noise, sample_rate_hz=fs, seed=1).simulate(np.full(40000, 2.0))
-        assert_allclose(np.std(m.upper_hz - m.lower_hz), noise.split_std_hz, rtol=0.05)
+        m = FmGyroSimulator(matched, noise, sample_rate_hz=fs, seed=1).simulate(
+            np.full(int(300 * fs), 2.0)
+        )
+        split = m.upper_hz - m.lower_hz
+        assert_allclose(np.std(split), split_std_hz(matched, noise, sample_rate_hz=fs), rtol=0.05)
+        # Mean over 1 s blocks: variance S / (2 tau) for one-sided density S at tau >> 1/B.
+        blocks = split[: int(300 * fs)].reshape(300, int(fs)).mean(axis=1)
+        densities.append(math.sqrt(2.0 * np.var(blocks) * 1.0))
+    assert_allclose(densities, math.sqrt(2.0) * 1e-3, rtol=0.12)
+    assert_allclose(densities[0], densities[1], rtol=0.12)
 
 
 def test_step_and_simulate_agree_bit_for_bit(matched: OperatingPoint) -> None:
