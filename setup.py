@@ -46,6 +46,7 @@ setup(
         "scipy",
         "matplotlib",
         "tqdm",
+        "numba",
         "pyyaml",
         "rosbags",
         "mcap",
