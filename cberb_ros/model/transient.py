@@ -475,6 +475,7 @@ def simulate(
     done = 0
     tau = 0.0
     theta_start = ls[:, 0].copy()
+    pattern_rate = omega0
     while done < rows:
         m = min(chunk_rows, rows - done)
         kern.run(
@@ -495,7 +496,10 @@ def simulate(
             wl = -np.sign(out_whirl[done + m - 1, 0]) or 1.0
             est, ok = invert_rate_unchecked(op, min(f), max(f), wl)
             if bool(ok):
-                new_re, new_im = _modal_patterns(model, float(est), sqm)
+                # Smoothed over ~5 chunks: a pattern that jumps with the estimate's noise
+                # would modulate the other mode's leakage and add frequency noise.
+                pattern_rate += 0.2 * (float(est) - pattern_rate)
+                new_re, new_im = _modal_patterns(model, pattern_rate, sqm)
                 wre[...] = new_re
                 wim[...] = new_im
                 gamma = (wre**2 + wim**2) @ gamma_dir
