@@ -16,7 +16,7 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from . import __version__, demo
+from . import __version__, demo, transient_cli
 from .argtypes import finite_float, mode_count, voltage, whirl_value
 from .bags import commands as bag_commands
 from .model import (
@@ -243,6 +243,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     bag_commands.register(sub, common)
     demo.register(sub, common)
+    transient_cli.register(sub, common)
     return parser
 
 

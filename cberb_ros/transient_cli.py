@@ -1,0 +1,156 @@
+"""``cberb transient``: the device integrated in time with its loops, read as the nodes do.
+
+Registered by ``cberb_ros.cli`` through :func:`register`. Bad input raises a ``CberbError``
+or ``ValueError``, which the CLI prints as one line with exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from typing import Any
+
+import numpy as np
+
+from .argtypes import finite_float, positive_float, voltage
+from .model import DeviceParameters, OperatingPoint, ParameterError, mode_matched_point
+from .model.parameters import parse_overrides
+from .model.sensitivity import check_amplitude
+from .model.transient import DEFAULT_AMPLITUDE_M, LoopSettings, RateProfile, simulate
+
+__all__ = ["register", "cmd_transient"]
+
+MAX_POINTS = 10_000
+_EXTRA = ("quality_factor", "tracker_bandwidth_hz", "temperature_k")
+
+
+def _split_sets(items: list[str]) -> tuple[list[str], dict[str, float]]:
+    """Device overrides for ``parse_overrides`` and the transient's own NAME=VALUE."""
+    device, extra = [], {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if sep and name.strip() in _EXTRA:
+            try:
+                value = float(text)
+            except ValueError:
+                raise ParameterError(f"{name.strip()}={text!r} is not a number") from None
+            if not (math.isfinite(value) or name.strip() == "quality_factor") or value <= 0:
+                raise ParameterError(f"{name.strip()}={value!r}; allowed: a value > 0")
+            extra[name.strip()] = value
+        else:
+            device.append(item)
+    return device, extra
+
+
+def _profile(args: argparse.Namespace) -> RateProfile:
+    if (args.omega is None) == (args.omega_profile is None):
+        raise ParameterError("give exactly one of --omega W or --omega-profile step|sine")
+    if args.omega is not None:
+        return RateProfile("constant", args.omega)
+    if args.omega_profile == "step":
+        return RateProfile("step", args.offset, args.amplitude, t0_s=args.duration / 4, rise_s=1e-4)
+    return RateProfile("sine", args.offset, args.amplitude, period_s=args.period)
+
+
+def _decimate(values: np.ndarray, every: int) -> list[float]:
+    return [float(v) for v in np.asarray(values)[::every]]
+
+
+def cmd_transient(args: argparse.Namespace) -> dict[str, Any]:
+    items, extra = _split_sets(list(args.set))
+    device = DeviceParameters().with_overrides(parse_overrides(items))
+    q = extra.get("quality_factor", 1e4)
+    if args.mode_match:
+        if args.vdc_drive is not None:
+            raise ParameterError("--mode-match chooses the drive bias; do not give --vdc-drive")
+        op = mode_matched_point(
+            device, vdc_sense=args.vdc_sense if args.vdc_sense is not None else 5.0,
+            quality_factor=q,
+        )  # fmt: skip
+    else:
+        op = OperatingPoint(
+            device,
+            args.vdc_drive if args.vdc_drive is not None else 10.0,
+            args.vdc_sense if args.vdc_sense is not None else 5.0,
+            quality_factor=q,
+        )
+    loops = LoopSettings(
+        tracker_bandwidth_hz=extra.get("tracker_bandwidth_hz", 50.0),
+        amplitude_sense_m=args.amplitude_sense_m,
+        amplitude_drive_m=args.amplitude_drive_m,
+    )
+    profile = _profile(args)
+    # Refuse bad amplitudes before the progress bar starts, so the error is one line.
+    check_amplitude(op, "sense", loops.amplitude_sense_m)
+    check_amplitude(op, "drive", loops.amplitude_drive_m)
+    bar = None
+    if not args.quiet:
+        from tqdm import tqdm
+
+        bar = tqdm(total=100, unit="%", desc="cberb transient", file=sys.stderr, leave=False)
+
+    def progress(fraction: float) -> None:
+        if bar is not None:
+            bar.n = round(100 * fraction)
+            bar.refresh()
+
+    try:
+        res = simulate(
+            op, profile, args.duration, loops=loops, steps_per_period=args.steps_per_period,
+            temperature_k=extra.get("temperature_k", 300.0), thermal=args.thermal,
+            seed=args.seed, progress=progress,
+        )  # fmt: skip
+    finally:
+        if bar is not None:
+            bar.close()
+    if args.plot:
+        from .transient_plot import plot_transient
+
+        plot_transient(res, args.plot, tracker_bandwidth_hz=loops.tracker_bandwidth_hz)
+    every = max(1, math.ceil(res.time_s.size / MAX_POINTS))
+    return {
+        "time_s": _decimate(res.time_s, every),
+        "lower_hz": _decimate(res.lower_hz, every),
+        "upper_hz": _decimate(res.upper_hz, every),
+        "rate_estimate_rad_s": _decimate(res.rate_estimate_rad_s, every),
+        "quasi_static_lower_hz": _decimate(res.quasi_static_lower_hz, every),
+        "quasi_static_upper_hz": _decimate(res.quasi_static_upper_hz, every),
+        "rate_applied_rad_s": _decimate(res.rate_applied_rad_s, every),
+        "steps": res.steps,
+        "wall_s": res.wall_s,
+        "pattern": res.pattern,
+        "vdc_drive": op.vdc_drive,
+        "vdc_sense": op.vdc_sense,
+    }
+
+
+def register(sub: Any, common: argparse.ArgumentParser) -> None:
+    """Add ``cberb transient`` to the ``cberb`` parser."""
+    p = sub.add_parser(
+        "transient", parents=[common], help="the resonator in time with its PLL + AGC loops"
+    )
+    p.add_argument("--omega", type=finite_float, metavar="W", help="constant rate, rad/s")
+    p.add_argument("--omega-profile", choices=("step", "sine"), help="rate profile")
+    p.add_argument("--amplitude", type=finite_float, default=10.0, metavar="A",
+                   help="step size or sine amplitude of the profile, rad/s")  # fmt: skip
+    p.add_argument("--offset", type=finite_float, default=100.0, metavar="W",
+                   help="rate before the step / the sine's mean, rad/s")  # fmt: skip
+    p.add_argument("--period", type=positive_float, default=0.05, metavar="S",
+                   help="sine period, s")  # fmt: skip
+    p.add_argument("--duration", type=positive_float, required=True, metavar="S",
+                   help="simulated time, s")  # fmt: skip
+    p.add_argument("--vdc-drive", type=voltage, metavar="V", help="drive bias, V (default 10)")
+    p.add_argument("--vdc-sense", type=voltage, metavar="V", help="sense bias, V (default 5)")
+    p.add_argument("--mode-match", action="store_true", help="tune the drive bias onto sense")
+    p.add_argument("--amplitude-drive-m", type=positive_float, default=DEFAULT_AMPLITUDE_M,
+                   metavar="M", help="drive loop CoM amplitude, m")  # fmt: skip
+    p.add_argument("--amplitude-sense-m", type=positive_float, default=DEFAULT_AMPLITUDE_M,
+                   metavar="M", help="sense loop CoM amplitude, m")  # fmt: skip
+    p.add_argument("--steps-per-period", type=int, default=100, metavar="N",
+                   help="RK4 steps per carrier period (400: converged to 1e-9)")  # fmt: skip
+    p.add_argument("--thermal", action="store_true", help="add the thermal force")
+    p.add_argument("--seed", type=int, default=0, help="seed of the thermal force")
+    p.add_argument("--plot", metavar="FILE.png", help="write a PNG of the readout")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(handler=cmd_transient)
