@@ -19,7 +19,7 @@ def test_loop_frequency_noise_is_brownian() -> None:
     op = OperatingPoint(vdc_drive=10.0, vdc_sense=5.0, quality_factor=q)
     # At rest the modes of the mismatched device are the two axes: fixed axis patterns are
     # exact there (the adaptive modal filter follows a noisy rate estimate near zero rate
-    # and adds noise of its own, see the report in docs/transient.md).
+    # and adds noise of its own there: 7.6x the Brownian density at 0.1 um).
     loops = LoopSettings(
         amplitude_sense_m=amplitude,
         amplitude_drive_m=amplitude,
