@@ -57,7 +57,7 @@ from cberb_ros.interfaces import (
     period_ns,
     status_name,
 )
-from cberb_ros.sensor.diagnostics import diagnose, gyro_sim_values
+from cberb_ros.sensor.diagnostics import diagnose, error_budget_values, gyro_sim_values
 from cberb_ros.sensor.estimation import RateEstimator
 from cberb_ros.sensor.measurement import FmGyroSimulator, Measurement
 
@@ -196,6 +196,7 @@ def _diagnostics_payload(
     rate_rad_s: float,
     command_rad_s: float,
     estimate_rad_s: float,
+    temperature_k: float,
     counts: dict[str, int],
     totals: dict[str, int],
 ) -> bytes:
@@ -220,6 +221,10 @@ def _diagnostics_payload(
                 invalid_total=totals["invalid"],
                 clamped_total=totals["clamped"],
                 resyncs=0,
+                temperature_k=temperature_k,
+            ),
+            *error_budget_values(
+                config.operating_point(), config.noise, config.thermal, config.temperature
             ),
             ("simulated_by", "cberb simulate"),
         ],
@@ -343,6 +348,9 @@ def simulate_bag(
                         rate_rad_s=float(m.rate_rad_s[last]),
                         command_rad_s=float(cmd[last]),
                         estimate_rad_s=float(m.rate_estimate_rad_s[last]),
+                        temperature_k=300.0
+                        if m.temperature_k is None
+                        else float(m.temperature_k[last]),
                         counts=diag_counts,
                         totals=totals,
                     )

@@ -24,7 +24,7 @@ from ..interfaces import (
     period_ns,
     status_name,
 )
-from ..sensor.diagnostics import diagnose, gyro_sim_values
+from ..sensor.diagnostics import diagnose, error_budget_values, gyro_sim_values
 from ..sensor.measurement import FmGyroSimulator, Sample
 from ..sensor.profiles import RateProfile
 from ..sensor.settings import GYRO_SIM, PROFILE_NAMES
@@ -191,11 +191,12 @@ class GyroSimNode(ConfiguredNode):
         f.vector.x = s.lower_hz
         f.vector.y = s.upper_hz
         f.vector.z = float(s.whirl)
-        self._pub_freq.publish(f)
+        # The temperature first: a compensating rate_estimator pairs it with the frequencies.
         t = self._temp
         t.header.stamp = stamp
         t.temperature = kelvin_to_celsius(s.temperature_k)
         self._pub_temp.publish(t)
+        self._pub_freq.publish(f)
         if s.valid:
             self._pub_imu.publish(self._imu.fill(stamp, s.rate_estimate_rad_s, s.rate_variance))
             self._totals["published"] += 1
@@ -243,7 +244,9 @@ class GyroSimNode(ConfiguredNode):
                 invalid_total=self._totals["invalid"],
                 clamped_total=self._totals["clamped"],
                 resyncs=self._totals["resyncs"],
-            ),
+                temperature_k=s.temperature_k if s else None,
+            )
+            + list(error_budget_values(self.op, self.noise, self.thermal, self.temperature)),
         )
         for k in self._counts:
             self._counts[k] = 0

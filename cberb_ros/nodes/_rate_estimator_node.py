@@ -91,6 +91,7 @@ class RateEstimatorNode(ConfiguredNode):
         self._sensed: dict[tuple[int, int], float] = {}
         self._sensed_last = self.temperature.temperature_k
         self._temp_sub: Any = None
+        self._waiting: tuple[tuple[int, int], Vector3Stamped] | None = None
         self._watch_temperature()
         self._live = True
 
@@ -181,10 +182,15 @@ class RateEstimatorNode(ConfiguredNode):
         if not (math.isfinite(kelvin) and kelvin > 0):
             return
         # By stamp: the frequencies of the same sample may arrive before or after it.
-        self._sensed[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = kelvin
+        key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        self._sensed[key] = kelvin
         self._sensed_last = kelvin
         if len(self._sensed) > _SENSED_KEEP:
             self._sensed.pop(next(iter(self._sensed)))
+        if self._waiting is not None and self._waiting[0] == key:
+            _, waiting = self._waiting
+            self._waiting = None
+            self._estimate(waiting, kelvin)
 
     # Estimation ----------------------------------------------------------------------------
     def _drop(self, text: str) -> None:
@@ -201,10 +207,28 @@ class RateEstimatorNode(ConfiguredNode):
             return
         if self._estimator.compensation:
             key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
-            sensed = self._sensed.get(key, self._sensed_last)
-            rate, ok = self._estimator.estimate_scalar_at(lo, hi, int(z), sensed)
+            sensed = self._sensed.get(key)
+            if sensed is None:
+                # Its temperature is still on its way: wait for it, at most one sample.
+                self._flush_waiting()
+                self._waiting = (key, msg)
+                return
+            self._estimate(msg, sensed)
         else:
+            self._estimate(msg, None)
+
+    def _flush_waiting(self) -> None:
+        if self._waiting is not None:
+            _, old = self._waiting
+            self._waiting = None
+            self._estimate(old, self._sensed_last)
+
+    def _estimate(self, msg: Vector3Stamped, sensed: float | None) -> None:
+        lo, hi, z = msg.vector.x, msg.vector.y, msg.vector.z
+        if sensed is None:
             rate, ok = self._estimator.estimate_scalar(lo, hi, int(z))
+        else:
+            rate, ok = self._estimator.estimate_scalar_at(lo, hi, int(z), sensed)
         if not ok:
             self._drop(
                 f"dropped modal_frequencies lower={lo:.9g} Hz, upper={hi:.9g} Hz: no rate "

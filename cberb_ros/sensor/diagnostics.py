@@ -13,12 +13,16 @@ from functools import lru_cache
 
 import numpy as np
 
+from ..model.errors import CberbError
 from ..model.gyroscopic import coupled_frequencies, split_slope_hz_per_rad_s
 from ..model.reduced import OperatingPoint
+from ..model.thermal import ThermalProperties
+from .budget import budget
 from .estimation import RateEstimator
 from .noise import NoiseSettings
 from .operating import NEAR_INSTABILITY_FRACTION, instability_onset_rad_s, max_rate_rad_s
 from .settings import setting
+from .temperature import TemperatureSettings
 
 __all__ = [
     "MATCHED_RATE_RAD_S",
@@ -29,6 +33,7 @@ __all__ = [
     "Diagnosis",
     "OperatingPointSummary",
     "diagnose",
+    "error_budget_values",
     "gyro_sim_values",
     "summarize",
 ]
@@ -121,6 +126,44 @@ def _flag(value: bool) -> str:
     return str(bool(value)).lower()
 
 
+@lru_cache(maxsize=32)
+def error_budget_values(
+    op: OperatingPoint,
+    noise: NoiseSettings,
+    thermal: ThermalProperties,
+    temperature: TemperatureSettings,
+) -> tuple[tuple[str, str], ...]:
+    """Diagnostics keys of the noise budget at this configuration (at 10 rad/s).
+
+    The predicted ARW and bias instability, each source's share of the Allan variance at
+    1 s (``share_<source>``), the dominant source, the grade and the temperature
+    coefficients; empty where the budget does not hold (a rate too close to instability).
+    """
+    try:
+        b = budget(op, noise, thermal=thermal, temperature=temperature)
+    except (CberbError, ArithmeticError):
+        return ()
+    out = [
+        ("arw_rad_s_per_sqrt_hz", _fmt(b.arw_rad_s_per_sqrt_hz)),
+        ("bias_instability_rad_s", _fmt(b.bias_instability_rad_s)),
+        ("rate_random_walk_rad_s_per_sqrt_s", _fmt(b.rate_random_walk_rad_s_per_sqrt_s)),
+        ("dominant_source", b.dominant),
+        ("grade", b.grade),
+        *((f"share_{k}", _fmt(v)) for k, v in b.shares().items()),
+        (
+            "rate_error_temperature_coefficient_rad_s_per_k",
+            _fmt(b.rate_error_temperature_coefficient_rad_s_per_k),
+        ),
+        (
+            "scale_factor_temperature_coefficient_ppm_per_k",
+            _fmt(b.scale_factor_temperature_coefficient_ppm_per_k),
+        ),
+        ("dead_band_rad_s_per_k", _fmt(b.dead_band_rad_s_per_k)),
+        ("budget_rate_rad_s", _fmt(b.rate_rad_s)),
+    ]
+    return tuple(out)
+
+
 def gyro_sim_values(
     *,
     rate_source: str,
@@ -134,6 +177,7 @@ def gyro_sim_values(
     invalid_total: int,
     clamped_total: int,
     resyncs: int,
+    temperature_k: float | None = None,
 ) -> list[tuple[str, str]]:
     """gyro_sim's own diagnostics keys beyond ``diagnose``'s, for the node and ``simulate``."""
     return [
@@ -148,6 +192,7 @@ def gyro_sim_values(
         ("invalid_estimates_total", str(int(invalid_total))),
         ("clamped_samples_total", str(int(clamped_total))),
         ("sample_clock_resyncs", str(int(resyncs))),
+        ("sensed_temperature_k", "nan" if temperature_k is None else _fmt(temperature_k)),
     ]
 
 

@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..interfaces import celsius_to_kelvin, kelvin_to_celsius
 from ..model.errors import ParameterError
 from ..model.gyroscopic import (
     coupled_frequencies,
@@ -36,6 +37,12 @@ __all__ = ["FmGyroSimulator", "Measurement", "Sample"]
 
 _BLOCK = 1024  # rows of random numbers drawn at a time by ``step``
 _COLUMNS = 3  # white noise of the lower-mode tracker, of the upper-mode tracker, drift
+
+
+def _via_celsius(temperature_k: Any) -> Any:
+    """The sensed temperature as rate_estimator reads it back from sensor_msgs/Temperature
+    (degrees Celsius): the same float, so both invert at the same temperature."""
+    return celsius_to_kelvin(kelvin_to_celsius(temperature_k))
 
 
 class Sample(NamedTuple):
@@ -327,7 +334,7 @@ class FmGyroSimulator:
         temp = self._t_base + self._temperature.temperature_rate_k_per_s * (
             (k - self._t_k0) / self._fs
         )
-        sensed = temp + tn
+        sensed = _via_celsius(temp + tn)
         if self._perturbed:
             pair = self._perturbed_pair(applied, dvs, dvd, temp)
             if pair is not None:
@@ -404,7 +411,7 @@ class FmGyroSimulator:
             temp = self._t_base + self._temperature.temperature_rate_k_per_s * (
                 (ks - self._t_k0) / self._fs
             )
-            sensed = temp + tn
+            sensed = _via_celsius(temp + tn)
             if self._perturbed:
                 f_lo, f_hi = self._perturbed_pairs(rate, dvs, dvd, temp, f_lo, f_hi)
         if n == 0 or not noisy:

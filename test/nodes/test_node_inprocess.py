@@ -513,3 +513,90 @@ def test_default_simulator_node_is_relative_to_namespace(ros: Ros) -> None:
         RateEstimatorNode(**ros._kwargs({}))  # no simulator_node: the default, relative
     )
     assert ros.spin_until(lambda: estimator.get_parameter("vdc_sense").value == 7.0)
+
+
+# --- physical error sources ------------------------------------------------------------------
+def test_temperature_published_and_taken_as_input(ros: Ros) -> None:
+    """imu/temperature carries the on-chip sensor (degC); the `temperature` topic moves T."""
+    from sensor_msgs.msg import Temperature
+
+    ros.gyro_sim(
+        noise=False,
+        publish_rate=100.0,
+        temperature_input=True,
+        temperature_sensor_noise_k=0.0,
+    )
+    temps = ros.collect(Temperature, "imu/temperature")
+    freq = ros.collect(Vector3Stamped, "modal_frequencies")
+    diag = ros.collect(DiagnosticArray, "/diagnostics")
+    assert ros.spin_until(lambda: len(temps) > 5)
+    assert temps[-1].temperature == pytest.approx(300.0 - 273.15)
+    assert temps[-1].header.frame_id == "imu_link"
+    f_cold = freq[-1].vector.x
+    pub = ros.probe.create_publisher(Temperature, "temperature", 10)
+    hot = Temperature()
+    hot.temperature = 310.0 - 273.15
+    bad = Temperature()
+    bad.temperature = math.nan
+
+    def hot_now() -> bool:
+        pub.publish(bad)
+        pub.publish(hot)
+        return bool(temps) and temps[-1].temperature == pytest.approx(310.0 - 273.15)
+
+    assert ros.spin_until(hot_now)
+    ros.spin_for(0.3)  # the frequencies of that sample may come after its temperature
+    # Silicon softens when warm: the modes fall by about 30 ppm/K.
+    ratio = (freq[-1].vector.x - f_cold) / f_cold / 10.0
+    assert -60e-6 < ratio < -20e-6
+    # The NaN is dropped and counted; the budget's keys are in the diagnostics.
+    assert ros.spin_until(
+        lambda: (
+            (s := _status(diag, f"{ros.ns}/gyro_sim")) is not None
+            and int(dict((kv.key, kv.value) for kv in s.values)["dropped_commands"]) > 0
+        ),
+        5.0,
+    )
+    values = {kv.key: kv.value for kv in _status(diag, f"{ros.ns}/gyro_sim").values}  # type: ignore[union-attr]
+    assert values["grade"] in ("navigation", "tactical", "rate")
+    assert float(values["arw_rad_s_per_sqrt_hz"]) == 0.0  # the ideal sensor
+    assert {"share_thermomechanical", "rate_error_temperature_coefficient_rad_s_per_k"} <= set(
+        values
+    )
+
+
+def test_carrier_amplitude_near_the_gap_refused_with_the_reason(ros: Ros) -> None:
+    ros.gyro_sim(noise=True, publish_rate=50.0)
+    gs = f"{ros.ns}/gyro_sim"
+    (result,) = ros.set_params(gs, amplitude_drive_m=0.7e-6)
+    assert not result.successful
+    assert "third of the" in result.reason and "amplitude_drive_m" in result.reason
+    (ok,) = ros.set_params(gs, amplitude_drive_m=0.1e-6)
+    assert ok.successful
+    assert ros.get_params(gs, "amplitude_drive_m") == [0.1e-6]
+    with pytest.raises(StartupError, match="third of the"):
+        ros.gyro_sim(amplitude_sense_m=0.7e-6)
+
+
+def test_compensated_estimator_matches_gyro_sim_under_a_ramp(ros: Ros) -> None:
+    """With compensation, rate_estimator pairs each sample with its sensed temperature."""
+    ros.gyro_sim(
+        noise=True,
+        publish_rate=100.0,
+        temperature_rate_k_per_s=0.5,
+        temperature_compensation=True,
+        profile="constant",
+        profile_amplitude=20.0,
+    )
+    ros.rate_estimator(temperature_compensation=True)
+    imu = ros.collect(Imu, "imu/data_raw")
+    est = ros.collect(Imu, "rate_estimate")
+    assert ros.spin_until(lambda: len(est) > 100 and len(imu) > 100, 20.0)
+    by_stamp = {_stamp_ns(m): m.angular_velocity.x for m in imu}
+    pairs = [
+        (by_stamp[_stamp_ns(m)], m.angular_velocity.x) for m in est if _stamp_ns(m) in by_stamp
+    ]
+    assert len(pairs) > 50
+    same = sum(a == b for a, b in pairs)
+    # A sample whose temperature arrives after its frequencies uses the one before.
+    assert same >= 0.9 * len(pairs)
