@@ -548,6 +548,24 @@ def tick_costs(n: int = 20000) -> dict[str, float]:
         return (time.perf_counter() - t0) / reps * 1e6
 
     out: dict[str, float] = {}
+    # The physical error sources' own cost: the same tracker noise with and without them
+    # (bias-reference noise makes the modes move every sample, so the pair is re-solved).
+    bare = FmGyroSimulator(
+        op,
+        NoiseSettings(
+            thermomechanical_noise=False,
+            bias_noise_v_per_sqrt_hz=0.0,
+            bias_flicker_v=0.0,
+            bias_drift_v_per_sqrt_s=0.0,
+        ),
+        sample_rate_hz=1000.0,
+        seed=0,
+    )
+    src_off = per_call(lambda: bare.step(3.0))
+    src_on = per_call(lambda: sim.step(3.0))
+    out["sim.step sources off (readout noise only), same rate"] = src_off
+    out["sim.step every source on, same rate"] = src_on
+    out["error sources' cost per sample (target <= 5 us)"] = src_on - src_off
     out["sim.step noise on, same rate"] = per_call(lambda: sim.step(3.0))
     it = iter(rates * 2)
     out["sim.step noise on, new rate each call"] = per_call(lambda: sim.step(next(it)), n // 4)
