@@ -26,6 +26,11 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..model.averaging import (
+    amplitude_frequency_shift_hz,
+    amplitude_frequency_shift_hz_per_m,
+    amplitude_rate_error_rad_s,
+)
 from ..model.errors import ParameterError
 from ..model.gyroscopic import frequency_pair_scalar
 from ..model.inversion import invert_rate_scalar
@@ -89,6 +94,7 @@ class Budget:
     scale_factor_temperature_coefficient_ppm_per_k: float
     dead_band_rad_s_per_k: float
     sensitivities: dict[str, float] = field(default_factory=dict)
+    amplitude: dict[str, dict[str, float]] = field(default_factory=dict)
 
     @property
     def arw_rad_s_per_sqrt_hz(self) -> float:
@@ -140,6 +146,11 @@ class Budget:
             "shares_at_1s": self.shares(),
             "grade": self.grade,
             "sensitivities": dict(self.sensitivities),
+            "amplitude_frequency_shift_hz": self.amplitude.get("frequency_shift_hz", {}),
+            "amplitude_frequency_shift_hz_per_m": self.amplitude.get(
+                "frequency_shift_hz_per_m", {}
+            ),
+            "amplitude_rate_error_rad_s_per_m": self.amplitude.get("rate_error_rad_s_per_m", {}),
         }
 
 
@@ -270,7 +281,19 @@ def budget(
         dead_band = math.nan
     else:
         dead_band = abs((rest1[1] - rest1[0]) - (rest0[1] - rest0[0])) / matched
+    # Amplitude: the vibration's electrostatic softening (first-order averaging) at each
+    # carrier amplitude, and the rate error per metre of amplitude-control error.
+    amp: dict[str, dict[str, float]] = {
+        "frequency_shift_hz": {},
+        "frequency_shift_hz_per_m": {},
+        "rate_error_rad_s_per_m": {},
+    }
+    for d, x0 in (("drive", noise.amplitude_drive_m), ("sense", noise.amplitude_sense_m)):
+        amp["frequency_shift_hz"][d] = amplitude_frequency_shift_hz(op, d, x0)
+        amp["frequency_shift_hz_per_m"][d] = amplitude_frequency_shift_hz_per_m(op, d, x0)
+        amp["rate_error_rad_s_per_m"][d] = amplitude_rate_error_rad_s(op, rate_rad_s, d, x0, 1.0)
     return Budget(
+        amplitude=amp,
         rate_rad_s=rate_rad_s,
         terms=terms,
         rate_error_temperature_coefficient_rad_s_per_k=g_t,

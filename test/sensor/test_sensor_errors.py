@@ -276,3 +276,20 @@ def test_amplitude_within_a_third_of_the_gap_is_refused(matched: OperatingPoint)
     build_error_model(
         matched, NoiseSettings(amplitude_drive_m=0.7e-6, thermomechanical_noise=False)
     )
+
+
+def test_budget_reports_the_amplitude_softening(matched: OperatingPoint) -> None:
+    from cberb_ros.model.averaging import amplitude_frequency_shift_hz, amplitude_rate_error_rad_s
+
+    b = budget(matched, NoiseSettings(), rate_rad_s=RATE).as_dict()
+    assert b["amplitude_frequency_shift_hz"]["drive"] == amplitude_frequency_shift_hz(
+        matched, "drive", 0.2e-6
+    )
+    assert (
+        b["amplitude_frequency_shift_hz"]["drive"] < b["amplitude_frequency_shift_hz"]["sense"] < 0
+    )
+    # Per metre of amplitude error, linear: a nanometre gives a thousandth of a micrometre's.
+    per_m = b["amplitude_rate_error_rad_s_per_m"]["drive"]
+    assert_allclose(
+        amplitude_rate_error_rad_s(matched, RATE, "drive", 0.2e-6, 1e-9), per_m * 1e-9, rtol=1e-12
+    )
