@@ -37,8 +37,10 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
+    # The settings schema is data (cberb_ros/sensor/settings.toml), read at import.
+    package_data={"cberb_ros.sensor": ["settings.toml"]},
     data_files=data_files,
-    python_requires=">=3.10",
+    python_requires=">=3.11",  # tomllib
     # Not ROS wheels: on a ROS install these come from pip or the distribution.
     install_requires=[
         "setuptools",

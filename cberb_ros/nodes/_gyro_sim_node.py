@@ -37,7 +37,7 @@ from ._common import (
     stamp_from_ns,
     to_status,
 )
-from ._parameters import ParamSpec, profile_from, specs
+from ._parameters import profile_from, specs
 
 __all__ = ["GyroSimNode"]
 
@@ -47,15 +47,11 @@ _MAX_CATCH_UP_NS = NS_PER_S // 2
 _THROTTLE_S = 5.0
 
 
-def _specs() -> list[ParamSpec]:
-    return specs(GYRO_SIM)
-
-
 class GyroSimNode(ConfiguredNode):
     """Simulated CBERB gyroscope. Keyword arguments go to rclpy.node.Node."""
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__("gyro_sim", _specs(), **kwargs)
+        super().__init__(GYRO_SIM, specs(GYRO_SIM), **kwargs)
         cfg = self.config
         self._profile: RateProfile = profile_from(cfg)
         self._period = period_ns(float(cfg["publish_rate"]))

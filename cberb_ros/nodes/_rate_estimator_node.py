@@ -29,7 +29,7 @@ from ..sensor.diagnostics import diagnose
 from ..sensor.estimation import RateEstimator, VarianceCache
 from ..sensor.settings import ESTIMATOR
 from ._common import INPUT_QOS, SENSOR_QOS, ConfiguredNode, ImuTemplate, to_status
-from ._parameters import FOLLOWED_NAMES, ParamSpec, specs
+from ._parameters import FOLLOWED_NAMES, specs
 
 __all__ = ["RateEstimatorNode"]
 
@@ -45,15 +45,11 @@ def _resolve_node_name(name: str, namespace: str) -> str:
     return namespace.rstrip("/") + "/" + name.strip("/")
 
 
-def _specs() -> list[ParamSpec]:
-    return specs(ESTIMATOR)
-
-
 class RateEstimatorNode(ConfiguredNode):
     """Closed-form FM rate estimator. Keyword arguments go to rclpy.node.Node."""
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__("rate_estimator", _specs(), **kwargs)
+        super().__init__(ESTIMATOR, specs(ESTIMATOR), **kwargs)
         cfg = self.config
         self._estimator = self._make_estimator()
         self._variance = VarianceCache(self._estimator, measured_rate=True)

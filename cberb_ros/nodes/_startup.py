@@ -17,10 +17,11 @@ from __future__ import annotations
 
 import importlib
 import signal
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from types import FrameType
+from typing import Any
 
 __all__ = ["StopSignal", "launch", "quiet", "stop_requested", "stop_signals"]
 
@@ -59,6 +60,33 @@ def launch(module: str, factory: str, args: list[str] | None, prog: str) -> int:
         return run(getattr(node_module, factory), args, prog)
     except KeyboardInterrupt:
         return 0
+
+
+def node_entry(
+    module: str, name: str, prog: str
+) -> tuple[Callable[..., int], Callable[[str], Any]]:
+    """A console script's ``main(args=None)`` and its module's lazy ``__getattr__``."""
+
+    def main(args: list[str] | None = None) -> int:
+        return launch(module, name, args, prog)
+
+    main.__doc__ = f"Console script ``{prog}``."
+    return main, lazy_export(module, name)
+
+
+def lazy_export(module: str, name: str) -> Callable[[str], Any]:
+    """A module ``__getattr__`` that imports ``module.name`` on first use only.
+
+    The console-script modules stay light (rclpy loads after the signal handlers are in
+    place) while ``from cberb_ros.nodes.gyro_sim import GyroSimNode`` still works.
+    """
+
+    def __getattr__(attr: str) -> Any:
+        if attr == name:
+            return getattr(importlib.import_module(module), name)
+        raise AttributeError(f"module has no attribute {attr!r}")
+
+    return __getattr__
 
 
 @dataclass

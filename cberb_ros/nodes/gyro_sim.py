@@ -11,28 +11,15 @@ the node lives in ``_gyro_sim_node`` and is re-exported here.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
-from ._startup import launch
+from ._startup import node_entry
 
 if TYPE_CHECKING:
     from ._gyro_sim_node import GyroSimNode
 
 __all__ = ["GyroSimNode", "main"]
-
-
-def main(args: list[str] | None = None) -> int:
-    """Console script ``gyro_sim``."""
-    return launch("cberb_ros.nodes._gyro_sim_node", "GyroSimNode", args, "gyro_sim")
-
-
-def __getattr__(name: str) -> Any:
-    if name == "GyroSimNode":
-        from ._gyro_sim_node import GyroSimNode
-
-        return GyroSimNode
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
+main, __getattr__ = node_entry("cberb_ros.nodes._gyro_sim_node", "GyroSimNode", "gyro_sim")
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -11,30 +11,17 @@ the node lives in ``_rate_estimator_node`` and is re-exported here.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
-from ._startup import launch
+from ._startup import node_entry
 
 if TYPE_CHECKING:
     from ._rate_estimator_node import RateEstimatorNode
 
 __all__ = ["RateEstimatorNode", "main"]
-
-
-def main(args: list[str] | None = None) -> int:
-    """Console script ``rate_estimator``."""
-    return launch(
-        "cberb_ros.nodes._rate_estimator_node", "RateEstimatorNode", args, "rate_estimator"
-    )
-
-
-def __getattr__(name: str) -> Any:
-    if name == "RateEstimatorNode":
-        from ._rate_estimator_node import RateEstimatorNode
-
-        return RateEstimatorNode
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
+main, __getattr__ = node_entry(
+    "cberb_ros.nodes._rate_estimator_node", "RateEstimatorNode", "rate_estimator"
+)
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -9,6 +9,7 @@ estimate at a rate, propagated from the split noise through the inversion itself
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -76,6 +77,43 @@ def split_std_hz(
     return math.hypot(lo, hi) * math.sqrt(band)
 
 
+def _floored(
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    rate: NDArray[np.float64],
+    valid: NDArray[np.bool_],
+    zero_split_hz: Any,
+    zero_mean_hz: Any,
+    tol_hz: Any,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """Invalid pairs at most ``tol_hz`` below the zero-rate split (and at its mean) read 0."""
+    with np.errstate(invalid="ignore"):
+        split = hi - lo
+        mean = 0.5 * (lo + hi)
+        floor = (
+            ~valid
+            & (lo > 0)
+            & (split <= zero_split_hz)
+            & (split >= np.subtract(zero_split_hz, tol_hz))
+            & (np.abs(mean - zero_mean_hz) <= np.multiply(_MEAN_REL, zero_mean_hz))
+        )
+    return np.asarray(np.where(floor, 0.0, rate)), np.asarray(valid | floor)
+
+
+def _at_floor(
+    lo: float, hi: float, zero_split_hz: float, zero_mean_hz: float, tol_hz: float
+) -> bool:
+    """``_floored``'s test for one pair in plain floats (the same operations)."""
+    split = hi - lo
+    mean = 0.5 * (lo + hi)
+    return (
+        lo > 0
+        and split <= zero_split_hz
+        and split >= zero_split_hz - tol_hz
+        and abs(mean - zero_mean_hz) <= _MEAN_REL * zero_mean_hz
+    )
+
+
 class RateEstimator:
     """Inverts measured frequency pairs at one operating point; precomputes the rest split.
 
@@ -128,31 +166,21 @@ class RateEstimator:
         rate, valid = invert_rate_unchecked(self.op, lo, hi, whirl)
         if np.all(valid):
             return rate, valid
-        with np.errstate(invalid="ignore"):
-            split = hi - lo
-            mean = 0.5 * (lo + hi)
-            floor = (
-                ~valid
-                & (lo > 0)
-                & (split <= self.zero_rate_split_hz)
-                & (split >= self.zero_rate_split_hz - self._floor_tol_hz)
-                & (np.abs(mean - self.zero_rate_mean_hz) <= _MEAN_REL * self.zero_rate_mean_hz)
-            )
-        return np.asarray(np.where(floor, 0.0, rate)), np.asarray(valid | floor)
+        return _floored(
+            lo, hi, rate, valid, self.zero_rate_split_hz, self.zero_rate_mean_hz, self._floor_tol_hz
+        )
 
     def estimate_scalar(self, lower_hz: float, upper_hz: float, whirl: float) -> tuple[float, bool]:
         """``estimate`` for one pair in plain floats, bit for bit the same (the hot path)."""
         rate, valid = invert_rate_scalar(self.op, lower_hz, upper_hz, whirl)
         if valid:
             return rate, True
-        lo, hi = float(lower_hz), float(upper_hz)
-        split = hi - lo
-        mean = 0.5 * (lo + hi)
-        floor = (
-            lo > 0
-            and split <= self.zero_rate_split_hz
-            and split >= self.zero_rate_split_hz - self._floor_tol_hz
-            and abs(mean - self.zero_rate_mean_hz) <= _MEAN_REL * self.zero_rate_mean_hz
+        floor = _at_floor(
+            float(lower_hz),
+            float(upper_hz),
+            self.zero_rate_split_hz,
+            self.zero_rate_mean_hz,
+            self._floor_tol_hz,
         )
         return (0.0, True) if floor else (rate, False)
 
@@ -179,20 +207,9 @@ class RateEstimator:
         zero = frequencies_from_coefficients(
             point.coefficients, point.time_ref_s, np.zeros_like(lo)
         )
-        zsplit = zero.upper_hz - zero.lower_hz
         zmean = 0.5 * (zero.lower_hz + zero.upper_hz)
         tol = FLOOR_SIGMAS * self.split_std_hz + _FLOOR_REL * zmean
-        with np.errstate(invalid="ignore"):
-            split = hi - lo
-            mean = 0.5 * (lo + hi)
-            floor = (
-                ~valid
-                & (lo > 0)
-                & (split <= zsplit)
-                & (split >= zsplit - tol)
-                & (np.abs(mean - zmean) <= _MEAN_REL * zmean)
-            )
-        return np.asarray(np.where(floor, 0.0, rate)), np.asarray(valid | floor)
+        return _floored(lo, hi, rate, valid, zero.upper_hz - zero.lower_hz, zmean, tol)
 
     def estimate_scalar_at(
         self, lower_hz: float, upper_hz: float, whirl: float, temperature_k: float
@@ -211,18 +228,9 @@ class RateEstimator:
         zero = frequency_pair_scalar(point.coefficients, point.time_ref_s, 0.0, kp, kq)
         if zero is None:
             return rate, False
-        zsplit = zero[1] - zero[0]
         zmean = 0.5 * (zero[0] + zero[1])
         tol = FLOOR_SIGMAS * self.split_std_hz + _FLOOR_REL * zmean
-        lo, hi = float(lower_hz), float(upper_hz)
-        split = hi - lo
-        mean = 0.5 * (lo + hi)
-        floor = (
-            lo > 0
-            and split <= zsplit
-            and split >= zsplit - tol
-            and abs(mean - zmean) <= _MEAN_REL * zmean
-        )
+        floor = _at_floor(float(lower_hz), float(upper_hz), zero[1] - zero[0], zmean, tol)
         return (0.0, True) if floor else (rate, False)
 
     def _magnitude(

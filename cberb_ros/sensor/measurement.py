@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any, Generic, NamedTuple, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -37,6 +37,23 @@ __all__ = ["FmGyroSimulator", "Measurement", "Sample"]
 
 _BLOCK = 1024  # rows of random numbers drawn at a time by ``step``
 _COLUMNS = 3  # white noise of the lower-mode tracker, of the upper-mode tracker, drift
+
+
+_T = TypeVar("_T")
+
+
+class _ReadOnly(Generic[_T]):
+    """A read-only attribute that returns a private one (``op`` returns ``_op``)."""
+
+    def __init__(self, private: str) -> None:
+        self._private = private
+
+    def __get__(self, obj: object, owner: type | None = None) -> _T:
+        value: _T = getattr(obj, self._private)
+        return value
+
+    def __set__(self, obj: object, value: object) -> None:
+        raise AttributeError(f"{self._private[1:]} is read-only; use retune()")
 
 
 def _via_celsius(temperature_k: Any) -> Any:
@@ -241,29 +258,13 @@ class FmGyroSimulator:
         self._t_base = check_finite("temperature_k", temperature_k, unit="K", positive=True)
         self._t_k0 = self._k
 
-    @property
-    def op(self) -> OperatingPoint:
-        return self._op
-
-    @property
-    def errors(self) -> ErrorModel:
-        return self._errors
-
-    @property
-    def temperature(self) -> TemperatureSettings:
-        return self._temperature
-
-    @property
-    def noise(self) -> NoiseSettings:
-        return self._noise
-
-    @property
-    def sample_rate_hz(self) -> float:
-        return self._fs
-
-    @property
-    def estimator(self) -> RateEstimator:
-        return self._estimator
+    # Read-only views of the simulator's state.
+    op = _ReadOnly[OperatingPoint]("_op")
+    errors = _ReadOnly[ErrorModel]("_errors")
+    temperature = _ReadOnly[TemperatureSettings]("_temperature")
+    noise = _ReadOnly[NoiseSettings]("_noise")
+    sample_rate_hz = _ReadOnly[float]("_fs")
+    estimator = _ReadOnly[RateEstimator]("_estimator")
 
     @property
     def max_rate_rad_s(self) -> float:

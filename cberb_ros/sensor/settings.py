@@ -18,9 +18,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from importlib import resources
+from typing import Any, TypeVar
 
 from ..interfaces import AXES
 from ..model.errors import ParameterError
@@ -68,11 +70,9 @@ GYRO_SIM = "gyro_sim"
 ESTIMATOR = "rate_estimator"
 BOTH = (GYRO_SIM, ESTIMATOR)
 
-# The timer period is an int64 of nanoseconds: rates below ~1.1e-10 Hz cannot be timed
-# (rclpy raises, from a parameter callback); 1e-9 Hz is a sample per 32 years.
-MIN_PUBLISH_RATE_HZ = 1e-9
 
 Value = float | int | bool | str
+_T = TypeVar("_T")
 
 
 def _num(x: float) -> str:
@@ -247,401 +247,38 @@ def _device_settings() -> list[Setting]:
     ]
 
 
-_PULL_IN = "0 <= V < pull-in (34.3 V for Table 1)"
+_CHOICES = {"axes": AXES, "profile_kinds": PROFILE_KINDS}
 
-# Declaration order matters: start-up overrides are validated one by one as they are
-# declared, so the device comes before the biases and mode_match before vdc_drive.
-SETTINGS: tuple[Setting, ...] = (
-    *_device_settings(),
-    Setting(
-        "youngs_modulus_tc_per_k",
-        -60e-6,
-        "temperature coefficient of Young's modulus (silicon; Hopcroft et al. 2010)",
-        unit="1/K",
-        low=-1e-3,
-        high=1e-3,
-        live=False,
-        target="thermal.youngs_modulus_tc_per_k",
-        flag=None,
-    ),
-    Setting(
-        "thermal_expansion_per_k",
-        2.6e-6,
-        "linear thermal expansion of the device and its gap (silicon; Okada and Tokumaru 1984)",
-        unit="1/K",
-        low=-1e-3,
-        high=1e-3,
-        live=False,
-        target="thermal.thermal_expansion_per_k",
-        flag=None,
-    ),
-    Setting(
-        "reference_temperature_k",
-        300.0,
-        "temperature at which the device parameters (Table 1) hold",
-        unit="K",
-        low=0.0,
-        low_open=True,
-        high=1000.0,
-        live=False,
-        target="thermal.reference_temperature_k",
-        flag=None,
-    ),
-    Setting(
-        "quality_factor",
-        1.0e4,
-        "quality factor Q of every mode (the PLL trackers lock to the undamped frequency; "
-        "Q sets the mechanical bandwidth f / 2Q reported in diagnostics)",
-        low=0.5,
-        low_open=True,
-        live=False,
-        flag="--quality-factor",
-        diag_key="quality_factor",
-        notes="PLL trackers lock to the undamped frequency; Q only appears in diagnostics",
-    ),
-    Setting(
-        "mode_match",
-        True,
-        "choose the drive bias that matches the drive frequency to the sense frequency at "
-        "vdc_sense; vdc_drive is then not used and refuses changes",
-        followed=True,
-        flag="--mode-match",
-        diag_key="mode_match",
-        notes=(
-            "drive bias chosen so that drive and sense frequencies match at `vdc_sense` (12.21 V at"
-            " 5 V)"
-        ),
-    ),
-    Setting(
-        "vdc_sense",
-        5.0,
-        f"DC bias of the side (sense) electrode; {_PULL_IN}",
-        unit="V",
-        followed=True,
-        flag="--vdc-sense",
-        diag_key="vdc_sense_v",
-        notes=(
-            'refused below 0 V and at or beyond pull-in (34.31 V, Table 1), with "pull-in" in the '
-            "reason for that"
-        ),
-    ),
-    Setting(
-        "vdc_drive",
-        10.0,
-        f"DC bias of the bottom (drive) electrode when mode_match is false; {_PULL_IN}",
-        unit="V",
-        followed=True,
-        flag="--vdc-drive",
-        diag_key="vdc_drive_v",
-        notes=(
-            "used when `mode_match` is false; a change alone while `mode_match` is true is refused "
-            "(set it together with `mode_match`)"
-        ),
-    ),
-    Setting(
-        "noise",
-        True,
-        "tracker noise, lag and drift on; false gives the ideal sensor",
-        target="noise.enabled",
-        followed=True,
-        flag="--noise",
-        diag_key="noise",
-        notes="false: ideal sensor (exact frequencies, no lag, no noise, no drift)",
-    ),
-    Setting(
-        "white_noise_hz_per_sqrt_hz",
-        1.0e-4,
-        "white frequency noise density of each mode's frequency tracker",
-        unit="Hz/sqrt(Hz)",
-        low=0.0,
-        high=10.0,
-        target="noise.white_noise_hz_per_sqrt_hz",
-        followed=True,
-        flag="--white-noise",
-        when="noise",
-    ),
-    Setting(
-        "drift_hz_per_sqrt_s",
-        1.0e-4,
-        "frequency random walk common to both modes (thermal drift; cancels in the split)",
-        unit="Hz/sqrt(s)",
-        low=0.0,
-        high=10.0,
-        target="noise.drift_hz_per_sqrt_s",
-        followed=True,
-        flag="--drift",
-        when="noise",
-    ),
-    Setting(
-        "tracker_bandwidth_hz",
-        50.0,
-        "-3 dB bandwidth of each frequency tracker (lag 1/(2 pi B), noise bandwidth pi B/2)",
-        unit="Hz",
-        low=0.0,
-        low_open=True,
-        high=1.0e5,
-        target="noise.tracker_bandwidth_hz",
-        followed=True,
-        flag="--tracker-bandwidth",
-        when="noise",
-        notes="tracker lag 1/(2πB); per-tracker std = density × √(πB/2)",
-    ),
-    Setting(
-        "thermomechanical_noise",
-        True,
-        "Brownian frequency noise of each self-sustained mode, S_f = f0 kB T / (2 pi Q E_c)",
-        target="noise.thermomechanical_noise",
-        followed=True,
-        when="noise",
-        notes="adds to each tracker's readout noise; false leaves the readout alone",
-    ),
-    Setting(
-        "amplitude_drive_m",
-        0.2e-6,
-        "carrier amplitude of the drive mode at the end body's centre of mass",
-        unit="m",
-        low=1e-12,
-        high=1e-3,
-        target="noise.amplitude_drive_m",
-        followed=True,
-        when="noise",
-        notes="refused where it comes, with the static deflection, within a third of the gap",
-    ),
-    Setting(
-        "amplitude_sense_m",
-        0.2e-6,
-        "carrier amplitude of the sense mode at the end body's centre of mass",
-        unit="m",
-        low=1e-12,
-        high=1e-3,
-        target="noise.amplitude_sense_m",
-        followed=True,
-        when="noise",
-        notes="refused where it comes, with the static deflection, within a third of the gap",
-    ),
-    Setting(
-        "bias_noise_v_per_sqrt_hz",
-        50e-9,
-        "white noise density of each bias reference",
-        unit="V/sqrt(Hz)",
-        low=0.0,
-        high=1e-3,
-        target="noise.bias_noise_v_per_sqrt_hz",
-        followed=True,
-        when="noise",
-    ),
-    Setting(
-        "bias_flicker_v",
-        0.2e-6,
-        "1/f noise of each bias reference: the flat floor of its Allan deviation",
-        unit="V",
-        low=0.0,
-        high=1e-2,
-        target="noise.bias_flicker_v",
-        followed=True,
-        when="noise",
-        notes="streamed as 8 first-order processes a decade apart (0.01 s to 1e5 s)",
-    ),
-    Setting(
-        "bias_drift_v_per_sqrt_s",
-        50e-9,
-        "random-walk density of each bias reference",
-        unit="V/sqrt(s)",
-        low=0.0,
-        high=1e-3,
-        target="noise.bias_drift_v_per_sqrt_s",
-        followed=True,
-        when="noise",
-    ),
-    Setting(
-        "bias_reference_shared",
-        False,
-        "drive and sense biases come from one reference (one noise realisation in volts)",
-        target="noise.bias_reference_shared",
-        followed=True,
-        when="noise",
-        notes="false: two independent references, as two bias DACs give",
-    ),
-    Setting(
-        "temperature_k",
-        300.0,
-        "temperature of the device",
-        unit="K",
-        low=1.0,
-        high=1000.0,
-        target="temperature.temperature_k",
-        followed=True,
-        diag_key="temperature_k",
-        notes="moves E and the dimensions (thermal_*); the `temperature` topic overrides it "
-        "when temperature_input is true",
-    ),
-    Setting(
-        "temperature_rate_k_per_s",
-        0.0,
-        "temperature ramp from the start of the run",
-        unit="K/s",
-        low=-10.0,
-        high=10.0,
-        target="temperature.temperature_rate_k_per_s",
-        nodes=(GYRO_SIM,),
-        flag="--temperature-rate",
-    ),
-    Setting(
-        "temperature_input",
-        False,
-        "take the device temperature from the `temperature` topic (sensor_msgs/Temperature)",
-        live=False,
-        target="temperature.temperature_input",
-        nodes=(GYRO_SIM,),
-        flag=None,
-    ),
-    Setting(
-        "temperature_sensor_noise_k",
-        0.01,
-        "standard deviation of the on-chip temperature sensor, per sample",
-        unit="K",
-        low=0.0,
-        high=10.0,
-        target="temperature.temperature_sensor_noise_k",
-        nodes=(GYRO_SIM,),
-        notes="published on imu/temperature with each sample",
-    ),
-    Setting(
-        "temperature_compensation",
-        False,
-        "the estimator inverts with the model at the sensed temperature",
-        target="temperature.temperature_compensation",
-        followed=True,
-        diag_key="temperature_compensation",
-        notes="off by default: the output shows the device's own temperature coefficients",
-    ),
-    Setting(
-        "mode_match_tracking",
-        False,
-        "a tuning loop retunes the drive bias to hold the modes matched as they drift",
-        target="temperature.mode_match_tracking",
-        nodes=(GYRO_SIM,),
-        notes="only with mode_match; it sees the device's true detuning, as a pilot-tone loop does",
-    ),
-    Setting(
-        "mode_match_tracking_bandwidth_hz",
-        0.1,
-        "bandwidth of the mode-matching loop",
-        unit="Hz",
-        low=0.0,
-        low_open=True,
-        high=1000.0,
-        target="temperature.mode_match_tracking_bandwidth_hz",
-        nodes=(GYRO_SIM,),
-    ),
-    Setting(
-        "sensitive_axis",
-        "x",
-        "axis of the sensor frame the gyroscope measures (REP 103 frame)",
-        choices=AXES,
-        followed=True,
-        flag="--sensitive-axis",
-        diag_key="sensitive_axis",
-        notes="axis of the command read and of the Imu field written",
-    ),
-    Setting(
-        "frame_id",
-        "imu_link",
-        "frame_id of the published headers",
-        flag="--frame-id",
-        diag_key="frame_id",
-    ),
-    Setting(
-        "seed",
-        0,
-        "seed of the noise generator",
-        low=0,
-        high=2**31 - 1,
-        live=False,
-        nodes=(GYRO_SIM,),
-        flag="--seed",
-        notes="same seed, same noise",
-    ),
-    Setting(
-        "publish_rate",
-        200.0,
-        "sample and publish rate; the timer runs on the node clock (use_sim_time)",
-        unit="Hz",
-        low=MIN_PUBLISH_RATE_HZ,
-        high=10000.0,
-        nodes=(GYRO_SIM,),
-        flag="--rate",
-        flag_high=1.0e6,
-        diag_key="publish_rate_hz",
-        notes=(
-            "sample rate too (the timer period is an int64 of ns); `cberb simulate --rate` allows "
-            "up to 1e6 Hz offline"
-        ),
-    ),
-    Setting(
-        "profile",
-        "none",
-        "built-in rate profile used until a command arrives",
-        choices=PROFILE_KINDS,
-        target="profile.kind",
-        nodes=(GYRO_SIM,),
-        flag="--profile",
-        notes=(
-            "runs until the first valid command; changing it hands control back to the profile "
-            "(time restarts at 0)"
-        ),
-    ),
-    Setting(
-        "profile_amplitude",
-        1.0,
-        "amplitude of the built-in profile",
-        unit="rad/s",
-        target="profile.amplitude_rad_s",
-        nodes=(GYRO_SIM,),
-        flag="--amplitude",
-        notes="rate = offset + amplitude × shape",
-    ),
-    Setting(
-        "profile_period",
-        10.0,
-        "period of the built-in profile",
-        unit="s",
-        low=0.0,
-        low_open=True,
-        target="profile.period_s",
-        nodes=(GYRO_SIM,),
-        flag="--period",
-        notes="step: 0 then 1 each half period; sine; ramp: sawtooth 0 → 1; at least 1e-9 s",
-    ),
-    Setting(
-        "profile_offset",
-        0.0,
-        "offset added to the built-in profile",
-        unit="rad/s",
-        target="profile.offset_rad_s",
-        nodes=(GYRO_SIM,),
-        flag="--offset",
-        notes="|offset| + |amplitude| must be finite",
-    ),
-    Setting(
-        "follow_simulator",
-        True,
-        "copy the running gyro_sim's live bias, noise and axis parameters",
-        live=False,
-        nodes=(ESTIMATOR,),
-        notes="copies the simulator's live bias, noise and axis changes via `/parameter_events`",
-    ),
-    Setting(
-        "simulator_node",
-        "gyro_sim",
-        "gyro_sim node to follow: a name relative to this node's namespace, or absolute",
-        live=False,
-        nodes=(ESTIMATOR,),
-        notes="a relative name resolves in rate_estimator's namespace",
-    ),
-)
+
+def _load_table() -> tuple[Setting, ...]:
+    """The settings of ``settings.toml`` (every one but the device's fields), checked."""
+    text = resources.files(__package__).joinpath("settings.toml").read_text(encoding="utf-8")
+    known = {f.name for f in dataclasses.fields(Setting)}
+    out = []
+    for row in tomllib.loads(text)["setting"]:
+        unknown = set(row) - known
+        if unknown:
+            raise ValueError(
+                f"settings.toml: {row.get('name')!r} has unknown keys {sorted(unknown)}"
+            )
+        kw = dict(row)
+        if "choices" in kw:
+            kw["choices"] = _CHOICES[kw["choices"]]
+        if "nodes" in kw:
+            kw["nodes"] = tuple(kw["nodes"])
+        if kw.get("flag") is False:
+            kw["flag"] = None
+        out.append(Setting(**kw))
+    return tuple(out)
+
+
+SETTINGS: tuple[Setting, ...] = (*_device_settings(), *_load_table())
+"""Every setting, in declaration order: the device's fields, then ``settings.toml``'s."""
 
 _BY_NAME = {s.name: s for s in SETTINGS}
+# The timer period is an int64 of nanoseconds: rates below ~1.1e-10 Hz cannot be timed
+# (rclpy raises, from a parameter callback); 1e-9 Hz is a sample per 32 years.
+MIN_PUBLISH_RATE_HZ = float(_BY_NAME["publish_rate"].low or 0.0)
 
 
 def setting(name: str) -> Setting:
@@ -716,29 +353,30 @@ def build(part: str, values: Mapping[str, Any]) -> Any:
     return _FACTORIES[part](**kwargs)
 
 
+def _built(cls: type[_T], part: str, values: Mapping[str, Any]) -> _T:
+    obj = build(part, values)
+    assert isinstance(obj, cls)
+    return obj
+
+
 def device_from(values: Mapping[str, Any]) -> DeviceParameters:
-    device: DeviceParameters = build("device", values)
-    return device
+    return _built(DeviceParameters, "device", values)
 
 
 def noise_from(values: Mapping[str, Any]) -> NoiseSettings:
-    noise: NoiseSettings = build("noise", values)
-    return noise
+    return _built(NoiseSettings, "noise", values)
 
 
 def profile_from(values: Mapping[str, Any]) -> RateProfile:
-    profile: RateProfile = build("profile", values)
-    return profile
+    return _built(RateProfile, "profile", values)
 
 
 def thermal_from(values: Mapping[str, Any]) -> ThermalProperties:
-    thermal: ThermalProperties = build("thermal", values)
-    return thermal
+    return _built(ThermalProperties, "thermal", values)
 
 
 def temperature_from(values: Mapping[str, Any]) -> TemperatureSettings:
-    temperature: TemperatureSettings = build("temperature", values)
-    return temperature
+    return _built(TemperatureSettings, "temperature", values)
 
 
 def operating_point_from(values: Mapping[str, Any]) -> OperatingPoint:

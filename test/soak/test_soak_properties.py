@@ -33,13 +33,15 @@ from cberb_ros.nodes._parameters import (  # noqa: E402
     check_vdc_drive,
     coerce,
     operating_point_from,
+    specs,
 )
 from cberb_ros.sensor import build_operating_point  # noqa: E402
+from cberb_ros.sensor.settings import ESTIMATOR, GYRO_SIM  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
-GYRO_SPECS = {s.name: s for s in _gyro_sim_node._specs()}
-ESTIMATOR_SPECS = {s.name: s for s in _rate_estimator_node._specs()}
+GYRO_SPECS = {s.name: s for s in specs(GYRO_SIM)}
+ESTIMATOR_SPECS = {s.name: s for s in specs(ESTIMATOR)}
 ALL_SPECS = {**GYRO_SPECS, **ESTIMATOR_SPECS}
 DEVICE = DeviceParameters()
 MATCHED = build_operating_point(DEVICE, vdc_drive=10.0, vdc_sense=5.0, mode_match=True)
