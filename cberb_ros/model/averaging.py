@@ -15,18 +15,27 @@ gives the frequency at CoM amplitude A
 softening on both counts: the cubic term directly, the quadratic one through the second
 harmonic and the mean offset it drives. The beam itself is kept linear (no mid-plane
 stretching), as in the eigenvalue model.
+
+The two directions soften by different amounts (the shift grows as V^2 / h^5), so a point
+matched at vanishing amplitude is detuned at the operating amplitudes. ``amplitude_detuning``
+gives that detuning and, to first order in the drive bias (d f / dV from ``sensitivity``),
+the drive bias change that matches the modes again at those amplitudes.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
+from .errors import ParameterError
 from .inversion import rate_noise_gain_rad_s_per_hz
 from .modes import Direction
 from .reduced import OperatingPoint
-from .sensitivity import modal_mass_at_com_kg
+from .sensitivity import frequency_voltage_derivative_hz_per_v, modal_mass_at_com_kg
 
 __all__ = [
+    "AmplitudeDetuning",
+    "amplitude_detuning",
     "amplitude_frequency_coefficient_hz_per_m2",
     "amplitude_frequency_shift_hz",
     "amplitude_frequency_shift_hz_per_m",
@@ -80,3 +89,56 @@ def amplitude_rate_error_rad_s(
     """
     df = abs(amplitude_frequency_shift_hz_per_m(op, direction, amplitude_m) * amplitude_error_m)
     return float(df * rate_noise_gain_rad_s_per_hz(op, omega_rad_s))
+
+
+@dataclass(frozen=True)
+class AmplitudeDetuning:
+    """Rest frequencies of the two modes at their carrier amplitudes, and the drive trim.
+
+    ``detuning_hz`` is what the amplitude softening adds to the rest split (drive minus
+    sense shift); ``split_hz`` the whole rest split at the amplitudes, drive minus sense
+    (the linear split plus the detuning; at a mode-matched point the two are equal).
+    ``drive_bias_change_v`` added to ``vdc_drive`` brings the drive frequency onto the
+    sense frequency at the amplitudes, to first order: -split_hz / ``drive_df_dv_hz_per_v``.
+    """
+
+    sense_shift_hz: float
+    drive_shift_hz: float
+    detuning_hz: float
+    split_hz: float
+    drive_df_dv_hz_per_v: float
+    drive_bias_change_v: float
+
+
+def amplitude_detuning(
+    op: OperatingPoint, amplitude_sense_m: float, amplitude_drive_m: float
+) -> AmplitudeDetuning:
+    """Rest detuning (Hz) the carrier amplitudes cause at ``op``, and the drive bias trim.
+
+    The trim neglects the change of the amplitude coefficient with the bias (it grows as
+    V^2 / h^5) and the curvature of f(V): both are second order in the trim.
+    """
+    for name, a in (
+        ("amplitude_sense_m", amplitude_sense_m),
+        ("amplitude_drive_m", amplitude_drive_m),
+    ):
+        if not (math.isfinite(a) and a >= 0):
+            raise ParameterError(f"{name}={a!r} m; allowed: a finite amplitude >= 0 m")
+    ds = amplitude_frequency_shift_hz(op, Direction.SENSE, amplitude_sense_m)
+    dd = amplitude_frequency_shift_hz(op, Direction.DRIVE, amplitude_drive_m)
+    linear = float(op.uncoupled_frequencies_hz(Direction.DRIVE)[0]) - float(
+        op.uncoupled_frequencies_hz(Direction.SENSE)[0]
+    )
+    split = linear + dd - ds
+    slope = frequency_voltage_derivative_hz_per_v(op, Direction.DRIVE)
+    if slope == 0.0:
+        # At 0 V the drive frequency is flat in the bias (the softening goes as V^2).
+        raise ParameterError("vdc_drive=0 V: the drive frequency does not move with a small trim")
+    return AmplitudeDetuning(
+        sense_shift_hz=ds,
+        drive_shift_hz=dd,
+        detuning_hz=dd - ds,
+        split_hz=split,
+        drive_df_dv_hz_per_v=slope,
+        drive_bias_change_v=-split / slope,
+    )

@@ -239,12 +239,15 @@ class TransientResult:
     ``lower_hz``/``upper_hz`` are the loops' frequency readings (the mean NCO frequency over
     each interval), ``quasi_static_*`` the eigenfrequencies at the applied rate, and
     ``rate_estimate_rad_s`` their inversion with ``invert_rate_unchecked``.
+    ``loop_hz`` holds the same readings in loop order (``axis``: sense, drive; ``whirl``:
+    forward, backward; ``modal``: lower, upper at the start), unsorted.
     """
 
     time_s: NDArray[np.float64]
     rate_applied_rad_s: NDArray[np.float64]
     lower_hz: NDArray[np.float64]
     upper_hz: NDArray[np.float64]
+    loop_hz: NDArray[np.float64]
     whirl: NDArray[np.int8]
     rate_estimate_rad_s: NDArray[np.float64]
     valid: NDArray[np.bool_]
@@ -542,6 +545,7 @@ def simulate(
         rate_applied_rad_s=applied,
         lower_hz=lower,
         upper_hz=upper,
+        loop_hz=f_loops,
         whirl=whirl,
         rate_estimate_rad_s=np.asarray(rate_est),
         valid=np.asarray(valid),
