@@ -27,6 +27,9 @@ centre of mass's motion (Y along axis 2, Z along axis 3, mass-normalised):
 - ``axis`` (mismatched devices): Y alone and Z alone, each direction its own oscillator, as
   in Lissajous FM (Izyumin, Kline, Horsley et al., Berkeley EECS-2015-26) without its
   modulation readout; the whirl sign comes from the phase of the other axis' pickoff.
+- ``modal`` (mismatched devices, the default there): the two mode shapes at the readout's
+  own rate estimate (``_ShapeFilter``), held at the shapes at rest (the axes) below
+  ``LoopSettings.modal_threshold_rad_s``, where that estimate is mostly noise.
 
 Pickoffs are analytic (displacement and velocity, Y - i Y'/omega), so demodulation has no
 2 f image to filter. The PLL is a PI loop whose zero sits on the mode's mechanical pole
@@ -46,6 +49,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import _transient_kernel as kern
+from .averaging import amplitude_frequency_shift_hz
 from .errors import ParameterError
 from .gyroscopic import coupled_frequencies
 from .inversion import invert_rate_unchecked
@@ -67,6 +71,10 @@ __all__ = [
 DEFAULT_AMPLITUDE_M = 0.2e-6  # carrier amplitude of the CoM, as the physics-errors issue sets
 DEFAULT_STEPS_PER_PERIOD = 400  # RK4: halving the step moves the frequencies < 1e-9 (tested)
 PATTERNS = ("auto", "whirl", "modal", "axis")
+# Below ~10 rad/s the 10 V / 5 V split moves by < 0.05 Hz (quadratic in the rate), so a
+# rate read from it is mostly noise there, while the shapes at rest are exact at rest.
+DEFAULT_MODAL_THRESHOLD_RAD_S = 10.0
+SHAPE_SMOOTHING = 0.2  # per 20 ms chunk: the shape filter's frequencies average ~0.1 s
 
 
 @dataclass(frozen=True)
@@ -128,6 +136,9 @@ class LoopSettings:
         lpf_factor: demodulator low-pass corner in units of B.
         pole_zero: put the PLL's zero on the mechanical pole (False: on 0.1 of it, a
             detuned design, to show what that does).
+        modal_threshold_rad_s: ``modal`` only: the shapes follow the rate estimate from
+            this rate on and return to the shapes at rest (the axes of a mismatched
+            device) below half of it, rad/s. 0: they follow the estimate at any rate.
     """
 
     tracker_bandwidth_hz: float = 50.0
@@ -137,6 +148,7 @@ class LoopSettings:
     agc_bandwidth_hz: float | None = None
     lpf_factor: float = 20.0
     pole_zero: bool = True
+    modal_threshold_rad_s: float = DEFAULT_MODAL_THRESHOLD_RAD_S
 
     def __post_init__(self) -> None:
         if self.pattern not in PATTERNS:
@@ -145,6 +157,9 @@ class LoopSettings:
             v = float(getattr(self, name))
             if not (math.isfinite(v) and v > 0):
                 raise ParameterError(f"{name}={v!r}; allowed: a finite value > 0")
+        v = float(self.modal_threshold_rad_s)
+        if not (math.isfinite(v) and v >= 0):
+            raise ParameterError(f"modal_threshold_rad_s={v!r}; allowed: a finite rate >= 0")
 
 
 @dataclass(frozen=True)
@@ -241,6 +256,8 @@ class TransientResult:
     ``rate_estimate_rad_s`` their inversion with ``invert_rate_unchecked``.
     ``loop_hz`` holds the same readings in loop order (``axis``: sense, drive; ``whirl``:
     forward, backward; ``modal``: lower, upper at the start), unsorted.
+    ``shape_rate_rad_s`` is the rate whose mode shapes the ``modal`` loops used over each
+    interval (0: the shapes at rest); NaN for the fixed ``whirl`` and ``axis`` patterns.
     """
 
     time_s: NDArray[np.float64]
@@ -254,6 +271,7 @@ class TransientResult:
     quasi_static_lower_hz: NDArray[np.float64]
     quasi_static_upper_hz: NDArray[np.float64]
     amplitude_m: NDArray[np.float64]  # (rows, 2): lower and upper loop, CoM amplitude
+    shape_rate_rad_s: NDArray[np.float64]
     pattern: str
     steps: int
     wall_s: float
@@ -310,6 +328,43 @@ def _modal_patterns(
         eta = eta * np.exp(-1j * np.angle(eta[k]))
         wre[k], wim[k] = eta.real, eta.imag
     return wre, wim
+
+
+@dataclass
+class _ShapeFilter:
+    """Adaptive modal filter: the rate whose mode shapes the ``modal`` loops use.
+
+    The rate is the readout's own (never the applied rate), inverted from the loop
+    frequencies with the loops' amplitude softening taken off (uncorrected, it pulls the
+    split below the linear rest split, by 2.5 Hz at 0.2 um and 10 V / 5 V, and no rate reads
+    there) and smoothed over ~5 chunks before the inversion: averaged after it, the noise
+    near rest would rectify (the split is quadratic in the rate there). Below the threshold
+    the shapes are those at rest, exact at rest; a pattern that followed the noisy estimate
+    there would modulate the other mode's leakage into the loop and add frequency noise.
+    """
+
+    op: OperatingPoint
+    threshold_rad_s: float
+    soft_hz: NDArray[np.float64]  # averaging's shift of each loop at its amplitude
+    settle_tau: float  # no reading before this time (nondimensional)
+    f_hz: NDArray[np.float64]  # smoothed, corrected loop frequencies
+    adaptive: bool  # following the estimate (else: the shapes at rest)
+
+    def update(self, t0_tau: float, f_hz: NDArray[np.float64], whirl: float) -> float | None:
+        """One chunk's loop frequencies in: the new shape rate (0: at rest), None to keep."""
+        if t0_tau < self.settle_tau:
+            return None
+        self.f_hz += SHAPE_SMOOTHING * (f_hz - self.soft_hz - self.f_hz)
+        est, ok = invert_rate_unchecked(self.op, min(self.f_hz), max(self.f_hz), whirl)
+        rate = float(est) if bool(ok) else 0.0  # below the rest split: at rest
+        # Hysteresis (on at the threshold, off at half of it): no chattering between the two.
+        if self.adaptive and abs(rate) < 0.5 * self.threshold_rad_s:
+            self.adaptive = False
+            return 0.0
+        if (self.adaptive or abs(rate) >= self.threshold_rad_s) and bool(ok):
+            self.adaptive = True
+            return rate
+        return None
 
 
 def _initial_state(
@@ -423,8 +478,12 @@ def simulate(
     h = dt_s / t_ref
 
     sqm = np.sqrt(model.modal_mass)
+    threshold = float(loops.modal_threshold_rad_s)
+    adaptive = pattern == "modal" and abs(omega0) >= threshold
     if pattern == "modal":
-        wre, wim = _modal_patterns(model, omega0, sqm)
+        rest_re, rest_im = _modal_patterns(model, 0.0, sqm)
+        wre, wim = _modal_patterns(model, omega0, sqm) if adaptive else (rest_re, rest_im)
+        wre, wim = wre.copy(), wim.copy()
     else:
         wre, wim = _patterns(pattern)
     if pattern == "whirl":
@@ -473,12 +532,40 @@ def simulate(
     out_amp = np.zeros((rows, 2))
     out_whirl = np.zeros((rows, 2))
     out_ycm = np.zeros((rows, 2))
+    out_shape = np.full(rows, np.nan)
     chunk_rows = max(1, min(rows, int(0.02 / (dt_s * out_every)) or 1))
     start = time.perf_counter()
     done = 0
     tau = 0.0
     theta_start = ls[:, 0].copy()
-    pattern_rate = omega0
+    shape_rate = math.nan
+    if pattern == "modal":
+        rest = (rest_re, rest_im)
+        # The loops' own amplitude softening (averaging, on the axis each holds at rest).
+        axis_of = np.argmax(rest_re**2 + rest_im**2, axis=1)
+        soft_hz = np.array(
+            [
+                amplitude_frequency_shift_hz(op, ("sense", "drive")[j], target[k] / sqm[j])
+                for k, j in enumerate(axis_of)
+            ]
+        )
+        # The loops start on the linear eigenfrequencies and lock onto the ones at their
+        # amplitude within a few tracker time constants: the filter reads after that.
+        settle_s = 10.0 / (2 * math.pi * min(loops.tracker_bandwidth_hz, b_agc))
+        shapes = _ShapeFilter(
+            op, threshold, soft_hz, settle_s / t_ref, omegas / (2 * math.pi * t_ref), adaptive
+        )
+        shape_rate = omega0 if adaptive else 0.0
+
+    def set_shapes(new_re: NDArray[np.float64], new_im: NDArray[np.float64]) -> None:
+        """New loop patterns, with the damping-matched PLL zero and AGC feed-forward."""
+        wre[...] = new_re
+        wim[...] = new_im
+        g = (wre**2 + wim**2) @ gamma_dir
+        gains[:, 2] = kp * (g if loops.pole_zero else 0.1 * g)
+        gains[:, 3] = 2 * gains[:, 0] * g * target
+        gains[:, 5] = gains[:, 4] * g
+
     while done < rows:
         m = min(chunk_rows, rows - done)
         kern.run(
@@ -491,25 +578,14 @@ def simulate(
         )  # fmt: skip
         tau = float(out_tau[done + m - 1])
         if pattern == "modal":
-            # Adaptive modal filter: the patterns follow the mode shapes at the readout's
-            # own rate estimate over the chunk (never the applied rate).
+            out_shape[done : done + m] = shape_rate
             th0 = out_theta[done - 1] if done > 0 else theta_start
             t0 = out_tau[done - 1] if done > 0 else 0.0
             f = (out_theta[done + m - 1] - th0) / (tau - t0) / (2 * math.pi * t_ref)
-            wl = -np.sign(out_whirl[done + m - 1, 0]) or 1.0
-            est, ok = invert_rate_unchecked(op, min(f), max(f), wl)
-            if bool(ok):
-                # Smoothed over ~5 chunks: a pattern that jumps with the estimate's noise
-                # would modulate the other mode's leakage and add frequency noise.
-                pattern_rate += 0.2 * (float(est) - pattern_rate)
-                new_re, new_im = _modal_patterns(model, pattern_rate, sqm)
-                wre[...] = new_re
-                wim[...] = new_im
-                gamma = (wre**2 + wim**2) @ gamma_dir
-                zero = gamma if loops.pole_zero else 0.1 * gamma
-                gains[:, 2] = kp * zero
-                gains[:, 3] = 2 * gains[:, 0] * gamma * target
-                gains[:, 5] = gains[:, 4] * gamma
+            new_rate = shapes.update(t0, f, -np.sign(out_whirl[done + m - 1, 0]) or 1.0)
+            if new_rate is not None:
+                shape_rate = new_rate
+                set_shapes(*(_modal_patterns(model, new_rate, sqm) if new_rate else rest))
         done += m
         if progress is not None:
             progress(done / rows)
@@ -552,6 +628,7 @@ def simulate(
         quasi_static_lower_hz=qs.lower_hz,
         quasi_static_upper_hz=qs.upper_hz,
         amplitude_m=amp,
+        shape_rate_rad_s=out_shape,
         pattern=pattern,
         steps=nsteps,
         wall_s=wall,

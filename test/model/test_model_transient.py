@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from cberb_ros.model import OperatingPoint, coupled_frequencies, mode_matched_point
+from cberb_ros.model import OperatingPoint, ParameterError, coupled_frequencies, mode_matched_point
 from cberb_ros.model.transient import (
     LoopSettings,
     RateProfile,
@@ -107,3 +107,42 @@ def test_loops_read_the_eigenfrequencies_and_the_rate(matched: bool, omega: floa
             output_rate_hz=2000.0,
         )  # fmt: skip
         assert np.median(neg.rate_estimate_rad_s[20:]) == pytest.approx(-omega, rel=1e-2)
+
+
+def test_modal_shapes_follow_the_rate_above_the_threshold_only() -> None:
+    op = OperatingPoint(vdc_drive=10.0, vdc_sense=5.0, quality_factor=1e4)
+    t0 = 0.02
+    # 0 -> 30 rad/s at 0.2 um: the amplitude softening pulls the split 2.5 Hz below the
+    # linear rest split, which the shape filter takes off before it inverts; the shapes
+    # leave the axes once the estimate passes the threshold and approach 30 rad/s with the
+    # filter's ~0.1 s time constant.
+    res = simulate(
+        op, RateProfile("step", 0.0, 30.0, t0_s=t0, rise_s=1e-3), 0.3, steps_per_period=100,
+        output_rate_hz=2000.0,
+    )  # fmt: skip
+    assert res.pattern == "modal"
+    assert np.all(res.shape_rate_rad_s[res.time_s < t0] == 0.0)
+    assert 0.85 * 30.0 < res.shape_rate_rad_s[-1] < 1.02 * 30.0
+    # 0 -> 100 rad/s at 0.2 nm: after the switch the readout is the eigenfrequencies'.
+    small = LoopSettings(amplitude_sense_m=SMALL_M, amplitude_drive_m=SMALL_M)
+    up = simulate(
+        op, RateProfile("step", 0.0, 100.0, t0_s=t0, rise_s=1e-3), 0.3, loops=small,
+        steps_per_period=100, output_rate_hz=2000.0,
+    )  # fmt: skip
+    late = up.time_s > 0.2
+    assert up.rate_estimate_rad_s[late].mean() == pytest.approx(100.0, rel=1e-3)
+    # 20 -> 0 rad/s: back on the shapes at rest once the estimate is below half the
+    # threshold, and they stay there (hysteresis).
+    down = simulate(
+        op, RateProfile("step", 20.0, -20.0, t0_s=t0, rise_s=1e-3), 0.45, loops=small,
+        steps_per_period=100, output_rate_hz=2000.0,
+    )  # fmt: skip
+    assert down.shape_rate_rad_s[0] == 20.0
+    rest = np.flatnonzero(down.shape_rate_rad_s == 0.0)
+    assert rest.size and np.all(down.shape_rate_rad_s[rest[0] :] == 0.0)
+    assert rest[0] < 0.8 * down.time_s.size
+    # Fixed patterns carry no shape rate.
+    assert np.all(np.isnan(simulate(op, RateProfile(), 0.01, loops=LoopSettings(pattern="axis"),
+                                    steps_per_period=100).shape_rate_rad_s))  # fmt: skip
+    with pytest.raises(ParameterError):
+        LoopSettings(modal_threshold_rad_s=-1.0)

@@ -11,26 +11,28 @@ from cberb_ros.model.sensitivity import brownian_frequency_psd_hz2_per_hz, modal
 from cberb_ros.model.transient import LoopSettings, RateProfile, readout_response, simulate
 
 
-def test_loop_frequency_noise_is_brownian() -> None:
+@pytest.mark.parametrize("pattern", ["axis", "modal"])
+def test_loop_frequency_noise_is_brownian(pattern: str) -> None:
     # The device itself (no scaling); a wide loop bandwidth gives many independent
     # samples in 2 s. Amplitude 0.1 um keeps the amplitude-to-frequency conversion of the
-    # electrostatic nonlinearity small (at 0.2 um it adds ~9 % to the sense mode).
+    # electrostatic nonlinearity small.
     q, b_hz, amplitude, fs = 1e4, 200.0, 0.1e-6, 2000.0
     op = OperatingPoint(vdc_drive=10.0, vdc_sense=5.0, quality_factor=q)
     # At rest the modes of the mismatched device are the two axes: fixed axis patterns are
-    # exact there (the adaptive modal filter follows a noisy rate estimate near zero rate
-    # and adds noise of its own there: 7.6x the Brownian density at 0.1 um).
+    # exact there, and the adaptive modal filter holds them below its threshold.
     loops = LoopSettings(
         amplitude_sense_m=amplitude,
         amplitude_drive_m=amplitude,
         tracker_bandwidth_hz=b_hz,
-        pattern="axis",
+        pattern=pattern,
     )
     res = simulate(
         op, RateProfile("constant", 0.0), 2.0, loops=loops, steps_per_period=100,
         output_rate_hz=fs, thermal=True, temperature_k=300.0, seed=1,
     )  # fmt: skip
     keep = res.time_s > 0.05
+    if pattern == "modal":
+        assert np.all(res.shape_rate_rad_s == 0.0)
     for direction, series in (("sense", res.lower_hz), ("drive", res.upper_hz)):
         x = series[keep]
         f, psd = welch(x - x.mean(), fs=fs, nperseg=256)
@@ -47,3 +49,26 @@ def test_loop_frequency_noise_is_brownian() -> None:
         output_rate_hz=fs,
     )  # fmt: skip
     assert np.std(quiet.lower_hz[quiet.time_s > 0.05]) < 0.2 * np.std(res.lower_hz[keep])
+
+
+def test_modal_shapes_that_follow_the_estimate_at_rest_add_noise() -> None:
+    # What the threshold prevents: shapes following the estimate at any rate chase its
+    # noise near rest (the split is quadratic in the rate there, the whirl sign random),
+    # and the other mode's leakage into each loop moves with them. At 0.03 um the split's
+    # noise straddles the rest split (at 0.1 um the next order of the amplitude softening
+    # keeps it below, and the estimate reads no rate at all). When the smoothed split first
+    # crosses the rest split is random: with seed 1 it does within the run (seed 2: not in
+    # 0.5 s, and the two runs are the same).
+    op = OperatingPoint(vdc_drive=10.0, vdc_sense=5.0, quality_factor=1e4)
+    std = {}
+    for threshold in (0.0, 10.0):
+        loops = LoopSettings(
+            amplitude_sense_m=0.03e-6, amplitude_drive_m=0.03e-6, tracker_bandwidth_hz=200.0,
+            pattern="modal", modal_threshold_rad_s=threshold,
+        )  # fmt: skip
+        res = simulate(
+            op, RateProfile("constant", 0.0), 0.5, loops=loops, steps_per_period=100,
+            output_rate_hz=2000.0, thermal=True, seed=1,
+        )  # fmt: skip
+        std[threshold] = float(np.std(res.lower_hz[res.time_s > 0.1]))
+    assert std[0.0] > 3.0 * std[10.0]
