@@ -15,13 +15,23 @@ import numpy as np
 
 from .argtypes import finite_float, positive_float, voltage
 from .model import DeviceParameters, OperatingPoint, ParameterError, mode_matched_point
+from .model.averaging import amplitude_detuning
 from .model.parameters import parse_overrides
 from .model.sensitivity import check_amplitude
-from .model.transient import DEFAULT_AMPLITUDE_M, LoopSettings, RateProfile, simulate
+from .model.transient import (
+    DEFAULT_AMPLITUDE_M,
+    LoopSettings,
+    RateProfile,
+    amplitude_sweep,
+    simulate,
+)
 
 __all__ = ["register", "cmd_transient"]
 
 MAX_POINTS = 10_000
+SWEEP_STEP_M = 0.025e-6  # the amplitude sweep's grid: 0.025 um steps up to 0.4 um
+SWEEP_MAX_M = 0.4e-6
+SWEEP_DURATION_S = 0.15  # per amplitude; the first 0.05 s (lock-in) is not read
 _EXTRA = ("quality_factor", "tracker_bandwidth_hz", "temperature_k")
 
 
@@ -57,6 +67,82 @@ def _decimate(values: np.ndarray, every: int) -> list[float]:
     return [float(v) for v in np.asarray(values)[::every]]
 
 
+def _progress_bar(args: argparse.Namespace) -> Any:
+    if args.quiet:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=100, unit="%", desc="cberb transient", file=sys.stderr, leave=False)
+
+
+def _sweep_grid(op: OperatingPoint) -> np.ndarray:
+    """0.025 um steps to 0.4 um, short of where ``check_amplitude`` refuses either mode."""
+    limit = min(op.device.gap / 3.0 - dm.deflection_m for dm in (op.sense, op.drive))
+    grid = SWEEP_STEP_M * np.arange(1, round(SWEEP_MAX_M / SWEEP_STEP_M) + 1)
+    grid = grid[grid < 0.9 * limit]
+    if grid.size == 0:
+        raise ParameterError(f"the static deflection leaves no amplitude to sweep (< {limit:g} m)")
+    return grid
+
+
+def _cmd_amplitude_sweep(
+    args: argparse.Namespace, op: OperatingPoint, loops: LoopSettings
+) -> dict[str, Any]:
+    """``--plot-amplitude``: rest frequency shifts against amplitude, in time and averaging."""
+    given = [n for n in ("omega", "omega_profile", "plot") if getattr(args, n) is not None]
+    if args.thermal:
+        given.append("thermal")
+    if given:
+        flags = ", ".join("--" + g.replace("_", "-") for g in given)
+        raise ParameterError(f"--plot-amplitude sweeps the amplitude at rest; drop {flags}")
+    grid = _sweep_grid(op)
+    bar = _progress_bar(args)
+
+    def progress(fraction: float) -> None:
+        if bar is not None:
+            bar.n = round(100 * fraction)
+            bar.refresh()
+
+    try:
+        sweep = amplitude_sweep(
+            op, grid, duration_s=args.duration or SWEEP_DURATION_S,
+            steps_per_period=args.steps_per_period, progress=progress,
+        )  # fmt: skip
+    finally:
+        if bar is not None:
+            bar.close()
+    from .transient_plot import plot_amplitude_sweep
+
+    title = (
+        f"rest frequency shift, vdc_drive {op.vdc_drive:.4g} V, vdc_sense {op.vdc_sense:.4g} V "
+        f"(cberb transient --plot-amplitude)"
+    )
+    plot_amplitude_sweep(sweep, args.plot_amplitude, title=title)
+    det = amplitude_detuning(op, loops.amplitude_sense_m, loops.amplitude_drive_m)
+    return {
+        "amplitude_m": [float(a) for a in sweep.amplitude_m],
+        "sense_shift_hz": [float(v) for v in sweep.sense_shift_hz],
+        "drive_shift_hz": [float(v) for v in sweep.drive_shift_hz],
+        "sense_shift_averaging_hz": [float(v) for v in sweep.sense_averaging_hz],
+        "drive_shift_averaging_hz": [float(v) for v in sweep.drive_averaging_hz],
+        "detuning_hz": [float(v) for v in sweep.drive_shift_hz - sweep.sense_shift_hz],
+        "split_hz": [float(v) for v in sweep.split_hz],
+        "detuning_averaging_hz": [
+            float(v) for v in sweep.drive_averaging_hz - sweep.sense_averaging_hz
+        ],
+        # Averaging at the loops' amplitudes (--amplitude-sense-m, --amplitude-drive-m).
+        "operating_amplitude_sense_m": loops.amplitude_sense_m,
+        "operating_amplitude_drive_m": loops.amplitude_drive_m,
+        "operating_detuning_hz": det.detuning_hz,
+        "operating_split_hz": det.split_hz,
+        "drive_bias_change_v": det.drive_bias_change_v,
+        "wall_s": sweep.wall_s,
+        "plot": str(args.plot_amplitude),
+        "vdc_drive": op.vdc_drive,
+        "vdc_sense": op.vdc_sense,
+    }
+
+
 def cmd_transient(args: argparse.Namespace) -> dict[str, Any]:
     items, extra = _split_sets(list(args.set))
     device = DeviceParameters().with_overrides(parse_overrides(items))
@@ -80,15 +166,15 @@ def cmd_transient(args: argparse.Namespace) -> dict[str, Any]:
         amplitude_sense_m=args.amplitude_sense_m,
         amplitude_drive_m=args.amplitude_drive_m,
     )
-    profile = _profile(args)
     # Refuse bad amplitudes before the progress bar starts, so the error is one line.
     check_amplitude(op, "sense", loops.amplitude_sense_m)
     check_amplitude(op, "drive", loops.amplitude_drive_m)
-    bar = None
-    if not args.quiet:
-        from tqdm import tqdm
-
-        bar = tqdm(total=100, unit="%", desc="cberb transient", file=sys.stderr, leave=False)
+    if args.plot_amplitude:
+        return _cmd_amplitude_sweep(args, op, loops)
+    if args.duration is None:
+        raise ParameterError("give --duration S (the simulated time)")
+    profile = _profile(args)
+    bar = _progress_bar(args)
 
     def progress(fraction: float) -> None:
         if bar is not None:
@@ -138,8 +224,9 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
                    help="rate before the step / the sine's mean, rad/s")  # fmt: skip
     p.add_argument("--period", type=positive_float, default=0.05, metavar="S",
                    help="sine period, s")  # fmt: skip
-    p.add_argument("--duration", type=positive_float, required=True, metavar="S",
-                   help="simulated time, s")  # fmt: skip
+    p.add_argument("--duration", type=positive_float, metavar="S",
+                   help="simulated time, s (with --plot-amplitude: per amplitude, "
+                        f"default {SWEEP_DURATION_S:g})")  # fmt: skip
     p.add_argument("--vdc-drive", type=voltage, metavar="V", help="drive bias, V (default 10)")
     p.add_argument("--vdc-sense", type=voltage, metavar="V", help="sense bias, V (default 5)")
     p.add_argument("--mode-match", action="store_true", help="tune the drive bias onto sense")
@@ -152,5 +239,9 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     p.add_argument("--thermal", action="store_true", help="add the thermal force")
     p.add_argument("--seed", type=int, default=0, help="seed of the thermal force")
     p.add_argument("--plot", metavar="FILE.png", help="write a PNG of the readout")
+    p.add_argument("--plot-amplitude", metavar="FILE.png",
+                   help="instead of a run: sweep the carrier amplitude at rest (both modes, "
+                        "0.025 to 0.4 um) and plot the frequency shifts against first-order "
+                        "averaging")  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(handler=cmd_transient)

@@ -1,4 +1,4 @@
-"""PNG of a ``cberb transient`` run: frequencies and rate against the quasi-static model."""
+"""PNGs of ``cberb transient``: a run against the quasi-static model, an amplitude sweep."""
 
 from __future__ import annotations
 
@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .model.transient import TransientResult
+from .model.transient import DEFAULT_AMPLITUDE_M, AmplitudeSweep, TransientResult
 
-__all__ = ["plot_transient"]
+__all__ = ["plot_amplitude_sweep", "plot_transient"]
 
 
 def plot_transient(res: TransientResult, path: str | Path, *, tracker_bandwidth_hz: float) -> Path:
@@ -39,6 +39,42 @@ def plot_transient(res: TransientResult, path: str | Path, *, tracker_bandwidth_
                  label="quasi-static eigenfrequencies")  # fmt: skip
     axes[1].set_ylabel("split, Hz")
     axes[1].set_xlabel("time, ms")
+    axes[1].legend(fontsize=8)
+    fig.tight_layout()
+    out = Path(path)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def plot_amplitude_sweep(sweep: AmplitudeSweep, path: str | Path, *, title: str) -> Path:
+    """Both modes' rest frequency shift against amplitude, in time and from averaging."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    a_um = sweep.amplitude_m * 1e6
+    fine = np.linspace(0.0, float(a_um.max()), 200)
+    fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    for colour, name, measured, predicted in (
+        ("C0", "sense", sweep.sense_shift_hz, sweep.sense_averaging_hz),
+        ("C1", "drive", sweep.drive_shift_hz, sweep.drive_averaging_hz),
+    ):
+        # Averaging is exactly quadratic in the amplitude: draw it as the curve it is.
+        kappa = float(predicted[-1] / a_um[-1] ** 2)
+        axes[0].plot(fine, kappa * fine**2, colour, lw=1, label=f"{name}, first-order averaging")
+        axes[0].plot(a_um, measured, colour + "o", ms=4, label=f"{name}, loops in time")
+        axes[1].plot(a_um, 100 * (measured / predicted - 1.0), colour + "o-", ms=4, lw=1,
+                     label=name)  # fmt: skip
+    for ax in axes:
+        ax.axvline(DEFAULT_AMPLITUDE_M * 1e6, color="0.6", ls=":", lw=1)
+    axes[0].set_ylabel("rest frequency shift, Hz")
+    axes[0].set_title(title, fontsize=9)
+    axes[0].legend(fontsize=8)
+    axes[1].axhline(0.0, color="k", lw=0.5)
+    axes[1].set_ylabel("time / averaging - 1, % (next order: A^4)")
+    axes[1].set_xlabel("CoM carrier amplitude, um")
     axes[1].legend(fontsize=8)
     fig.tight_layout()
     out = Path(path)

@@ -59,10 +59,12 @@ from .sensitivity import BOLTZMANN_J_PER_K, check_amplitude, modal_mass_at_com_k
 
 __all__ = [
     "DEFAULT_AMPLITUDE_M",
+    "AmplitudeSweep",
     "LoopSettings",
     "RateProfile",
     "TransientModel",
     "TransientResult",
+    "amplitude_sweep",
     "free_oscillation_frequencies_hz",
     "readout_response",
     "simulate",
@@ -633,6 +635,81 @@ def simulate(
         steps=nsteps,
         wall_s=wall,
         dt_s=dt_s,
+    )
+
+
+@dataclass(frozen=True)
+class AmplitudeSweep:
+    """Rest frequency shifts (Hz) against the carrier amplitude: loops in time, averaging.
+
+    Each shift is from the same loops at ``reference_m`` (which takes the integrator's own
+    phase error out, ~1e-7 of the frequency at 100 steps per period); ``reference_hz`` are
+    those readings (sense, drive), so ``split_hz`` is the rest split at each amplitude.
+    """
+
+    amplitude_m: NDArray[np.float64]
+    sense_shift_hz: NDArray[np.float64]
+    drive_shift_hz: NDArray[np.float64]
+    sense_averaging_hz: NDArray[np.float64]
+    drive_averaging_hz: NDArray[np.float64]
+    reference_m: float
+    reference_hz: NDArray[np.float64]
+    wall_s: float
+
+    @property
+    def split_hz(self) -> NDArray[np.float64]:
+        """Drive minus sense rest frequency (Hz) read at each amplitude."""
+        return np.asarray(
+            self.reference_hz[1] + self.drive_shift_hz - self.reference_hz[0] - self.sense_shift_hz
+        )
+
+
+def amplitude_sweep(
+    op: OperatingPoint,
+    amplitudes_m: NDArray[np.float64] | list[float],
+    *,
+    duration_s: float = 0.15,
+    settle_s: float = 0.05,
+    steps_per_period: int = 100,
+    reference_m: float = 2e-10,
+    progress: Callable[[float], None] | None = None,
+) -> AmplitudeSweep:
+    """Both modes at rest, each held at the amplitude by its own loop, against averaging.
+
+    At rest the two axes are the modes exactly (the gyroscopic coupling is off and each
+    axis has its own electrostatic force), so ``axis`` loops read each direction's
+    frequency alone; the mean over ``duration_s`` after ``settle_s`` is the reading.
+    """
+    amps = np.asarray(amplitudes_m, dtype=float)
+    if amps.ndim != 1 or amps.size == 0:
+        raise ParameterError("amplitudes_m: give at least one amplitude")
+    if not settle_s < duration_s:
+        raise ParameterError(f"settle_s={settle_s:g} s; allowed: below duration_s={duration_s:g}")
+    start = time.perf_counter()
+
+    def reading(a: float) -> NDArray[np.float64]:
+        loops = LoopSettings(amplitude_sense_m=a, amplitude_drive_m=a, pattern="axis")
+        res = simulate(
+            op, RateProfile("constant", 0.0), duration_s, loops=loops,
+            steps_per_period=steps_per_period, output_rate_hz=2000.0,
+        )  # fmt: skip
+        return np.asarray(res.loop_hz[res.time_s > settle_s].mean(axis=0))
+
+    ref = reading(reference_m)
+    shifts = np.zeros((amps.size, 2))
+    for i, a in enumerate(amps):
+        shifts[i] = reading(float(a)) - ref
+        if progress is not None:
+            progress((i + 1) / amps.size)
+    return AmplitudeSweep(
+        amplitude_m=amps,
+        sense_shift_hz=shifts[:, 0],
+        drive_shift_hz=shifts[:, 1],
+        sense_averaging_hz=np.array([amplitude_frequency_shift_hz(op, "sense", a) for a in amps]),
+        drive_averaging_hz=np.array([amplitude_frequency_shift_hz(op, "drive", a) for a in amps]),
+        reference_m=reference_m,
+        reference_hz=ref,
+        wall_s=time.perf_counter() - start,
     )
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -30,6 +31,9 @@ def test_transient_json(capsys: pytest.CaptureFixture[str]) -> None:
         ["transient", "--omega", "1", "--duration", "-1"],
         ["transient", "--omega", "1", "--duration", "0.1", "--amplitude-sense-m", "1e-6"],
         ["transient", "--omega", "1", "--duration", "0.1", "--set", "quality_factor=-3"],
+        ["transient", "--omega", "1"],
+        ["transient", "--omega", "0", "--plot-amplitude", "a.png"],
+        ["transient", "--thermal", "--plot-amplitude", "a.png"],
     ],
 )
 def test_transient_bad_input_is_one_line_exit_2(
@@ -42,3 +46,28 @@ def test_transient_bad_input_is_one_line_exit_2(
     assert rc == 2
     err = capsys.readouterr().err.strip()
     assert err and len(err.splitlines()) == 1
+
+
+def test_transient_amplitude_sweep(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    png = tmp_path / "amplitude.png"
+    # 10 ms read per amplitude after the 50 ms lock-in: enough without noise.
+    fast = ["--duration", "0.06", "--steps-per-period", "50"]
+    rc = main(
+        ["transient", "--plot-amplitude", str(png), *fast, "--json", "--quiet", "--mode-match"]
+    )
+    assert rc == 0
+    assert png.stat().st_size > 10_000
+    out = json.loads(capsys.readouterr().out)
+    amps = out["amplitude_m"]
+    assert len(amps) == 16 and amps[-1] == pytest.approx(0.4e-6)
+    k = amps.index(pytest.approx(0.2e-6))
+    for name in ("sense", "drive", "detuning"):
+        key = f"{name}_hz" if name == "detuning" else f"{name}_shift_hz"
+        averaging = out[key.replace("_hz", "_averaging_hz")]
+        assert out[key][k] == pytest.approx(averaging[k], rel=0.03)
+    # Matched at vanishing amplitude, detuned by the softening at 0.2 um, and the trim.
+    assert abs(out["split_hz"][0]) < 0.1 and out["split_hz"][k] == pytest.approx(
+        out["detuning_hz"][k], abs=0.01
+    )
+    assert out["operating_detuning_hz"] == pytest.approx(out["detuning_averaging_hz"][k])
+    assert out["drive_bias_change_v"] < 0

@@ -14,35 +14,29 @@ from cberb_ros.model.averaging import (
     amplitude_rate_error_rad_s,
 )
 from cberb_ros.model.inversion import rate_noise_gain_rad_s_per_hz
-from cberb_ros.model.transient import LoopSettings, RateProfile, simulate
+from cberb_ros.model.transient import LoopSettings, RateProfile, amplitude_sweep, simulate
 
 OP = OperatingPoint(vdc_drive=10.0, vdc_sense=5.0, quality_factor=1e4)
 
 
-def _loop_frequencies(amplitude_m: float) -> tuple[float, float]:
-    loops = LoopSettings(amplitude_sense_m=amplitude_m, amplitude_drive_m=amplitude_m)
-    res = simulate(
-        OP, RateProfile("constant", 0.0), 0.15, loops=loops, steps_per_period=100,
-        output_rate_hz=2000.0,
-    )  # fmt: skip
-    sel = res.time_s > 0.05
-    return float(res.lower_hz[sel].mean()), float(res.upper_hz[sel].mean())
-
-
 def test_amplitude_shift_in_time_matches_averaging() -> None:
-    base = _loop_frequencies(2e-10)
+    sweep = amplitude_sweep(OP, [0.1e-6, 0.2e-6])
     errors = {}
-    for amplitude in (0.1e-6, 0.2e-6):
-        lo, hi = _loop_frequencies(amplitude)
-        for direction, measured in (("sense", lo - base[0]), ("drive", hi - base[1])):
-            predicted = amplitude_frequency_shift_hz(OP, direction, amplitude)
-            assert predicted < 0  # softening
-            assert measured == pytest.approx(predicted, rel=0.05)
-            errors[(direction, amplitude)] = measured / predicted - 1.0
+    for direction, measured, predicted in (
+        ("sense", sweep.sense_shift_hz, sweep.sense_averaging_hz),
+        ("drive", sweep.drive_shift_hz, sweep.drive_averaging_hz),
+    ):
+        for k, amplitude in enumerate(sweep.amplitude_m):
+            assert predicted[k] == amplitude_frequency_shift_hz(OP, direction, amplitude)
+            assert predicted[k] < 0  # softening
+            assert measured[k] == pytest.approx(predicted[k], rel=0.05)
+        errors[direction] = measured / predicted - 1.0
     # What is left is the next order, A^4: doubling the amplitude quadruples it.
     for direction in ("sense", "drive"):
-        ratio = errors[(direction, 0.2e-6)] / errors[(direction, 0.1e-6)]
+        ratio = errors[direction][1] / errors[direction][0]
         assert 3.0 < ratio < 5.0
+    with pytest.raises(ParameterError):
+        amplitude_sweep(OP, [])
 
 
 def test_shift_per_amplitude_and_rate_error() -> None:
