@@ -1,8 +1,11 @@
-"""Transient kernel (fixed-step RK4, numba) against scipy's solve_ivp on the same system.
+"""Transient kernel (fixed-step RK4, numba) against scipy's solve_ivp, tolerance-matched.
 
 Same run, same equations (free oscillation of the 10 V / 5 V device at 100 rad/s with the
-nonlinear electrostatic force, 0.2 um), same accuracy target: the frequency of each mode
-within 1e-9 of the converged value. Prints a JSON line with --json.
+nonlinear electrostatic force, 0.2 um, 300 periods), same accuracy: every integrator's
+end-state error is measured against one fine reference (the kernel at 3200 steps per
+period, itself checked against DOP853 at rtol 1e-13), and solve_ivp's RK45 and DOP853 run at
+the tolerance that gives the error of the kernel's 400 steps per period. Best of 3 wall
+times each. Prints a JSON line with --json.
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ import json
 import math
 import sys
 import time
+from collections.abc import Callable
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -18,6 +22,22 @@ from scipy.integrate import solve_ivp
 from cberb_ros.model import OperatingPoint
 from cberb_ros.model import _transient_kernel as kern
 from cberb_ros.model.transient import LoopSettings, RateProfile, TransientModel, simulate
+
+PERIODS = 300
+STEPS_PER_PERIOD = 400  # the transient model's default (DEFAULT_STEPS_PER_PERIOD)
+REFERENCE_STEPS = 3200  # RK4 error falls as h^4: 8x finer is ~4000x below the compared ones
+REPEATS = 3
+MATCH = 1.15  # accept a solve_ivp tolerance whose error is within this factor of RK4's
+
+
+def _best_of(fn: Callable[[], object], repeats: int = REPEATS) -> tuple[float, object]:
+    """(shortest wall time, last result) over ``repeats`` calls."""
+    best, out = math.inf, None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
 
 
 def main() -> int:
@@ -31,12 +51,11 @@ def main() -> int:
     v = vecs[:, j] * (0.2e-6 / abs(model.com[:n] @ vecs[:n, j]))
     x0 = v.real.copy()
     period = 2 * math.pi / vals[j].imag
-    periods = 300
-    t_end = periods * period
+    t_end = PERIODS * period
 
     def run_kernel(steps_per_period: int) -> np.ndarray:
         x = x0.copy()
-        nsteps = periods * steps_per_period
+        nsteps = PERIODS * steps_per_period
         e2 = np.zeros((0, 2))
         kern.run(
             x, np.zeros((0, kern.LOOP_COLUMNS)), 0.0, nsteps, nsteps, t_end / nsteps,
@@ -58,29 +77,66 @@ def main() -> int:
         return out
 
     run_kernel(10)  # compile
-    ref = run_kernel(1600)
-    scale = np.abs(ref).max()
-    t0 = time.perf_counter()
-    xk = run_kernel(400)
-    t_kernel = time.perf_counter() - t0
-    err_k = np.abs(xk - ref).max() / scale
-    t0 = time.perf_counter()
-    sol = solve_ivp(rhs, (0, t_end), x0, method="DOP853", rtol=1e-12, atol=1e-12 * scale)
-    t_ivp = time.perf_counter() - t0
-    err_i = np.abs(sol.y[:, -1] - ref).max() / scale
+    rhs(0.0, x0)
+    ref = run_kernel(REFERENCE_STEPS)
+    scale = float(np.abs(ref).max())
+
+    def error(x: np.ndarray) -> float:
+        return float(np.abs(x - ref).max() / scale)
+
+    def ivp(method: str, rtol: float) -> object:
+        return solve_ivp(rhs, (0, t_end), x0, method=method, rtol=rtol, atol=rtol * scale)
+
+    check = ivp("DOP853", 1e-13)
+    t_kernel, xk = _best_of(lambda: run_kernel(STEPS_PER_PERIOD))
+    assert isinstance(xk, np.ndarray)
+    target = error(xk)
+
+    def matched(method: str) -> dict[str, float | int]:
+        """solve_ivp at the rtol whose end-state error is RK4's (secant in log-log)."""
+        log_r, log_e = [], []
+        rtol = 1e-9
+        sol = None
+        for _ in range(12):
+            sol = ivp(method, rtol)
+            err = error(sol.y[:, -1])  # type: ignore[attr-defined]
+            if abs(math.log(err / target)) < math.log(MATCH):
+                break
+            log_r.append(math.log(rtol))
+            log_e.append(math.log(err))
+            # Error ~ rtol^p: p from the last two runs, 1 until there are two.
+            p = 1.0
+            if len(log_r) >= 2 and log_r[-1] != log_r[-2]:
+                p = min(max((log_e[-1] - log_e[-2]) / (log_r[-1] - log_r[-2]), 0.3), 3.0)
+            rtol = math.exp(log_r[-1] + (math.log(target) - log_e[-1]) / p)
+        else:
+            raise RuntimeError(f"{method}: no rtol matched the RK4 error {target:.3g}")
+        wall, sol = _best_of(lambda: ivp(method, rtol))
+        return {
+            "rtol": rtol,
+            "s": wall,
+            "state_error": error(sol.y[:, -1]),  # type: ignore[attr-defined]
+            "rhs_calls": int(sol.nfev),  # type: ignore[attr-defined]
+        }
+
+    rk45 = matched("RK45")
+    dop853 = matched("DOP853")
     # The speed target: one simulated second of the device with both loops.
     t0 = time.perf_counter()
     res = simulate(op.with_bias(), RateProfile("constant", 100.0), 1.0, loops=LoopSettings(),
-                   steps_per_period=400)  # fmt: skip
+                   steps_per_period=STEPS_PER_PERIOD)  # fmt: skip
     t_second = time.perf_counter() - t0
     out = {
-        "periods": periods,
+        "periods": PERIODS,
+        "reference_steps_per_period": REFERENCE_STEPS,
+        "reference_vs_dop853_1e-13": error(check.y[:, -1]),  # type: ignore[attr-defined]
+        "kernel_steps_per_period": STEPS_PER_PERIOD,
         "kernel_s": t_kernel,
-        "kernel_state_error": err_k,
-        "solve_ivp_dop853_s": t_ivp,
-        "solve_ivp_state_error": err_i,
-        "solve_ivp_rhs_calls": int(sol.nfev),
-        "speedup": t_ivp / t_kernel,
+        "kernel_state_error": target,
+        **{f"rk45_{k}": val for k, val in rk45.items()},
+        **{f"dop853_{k}": val for k, val in dop853.items()},
+        "speedup_vs_rk45": rk45["s"] / t_kernel,
+        "speedup_vs_dop853": dop853["s"] / t_kernel,
         "one_simulated_second_s": t_second,
         "one_second_steps": res.steps,
     }
