@@ -678,7 +678,8 @@ def amplitude_sweep(
 
     At rest the two axes are the modes exactly (the gyroscopic coupling is off and each
     axis has its own electrostatic force), so ``axis`` loops read each direction's
-    frequency alone; the mean over ``duration_s`` after ``settle_s`` is the reading.
+    frequency alone: each run lasts ``duration_s`` and its mean after ``settle_s`` (the
+    lock-in) is the reading.
     """
     amps = np.asarray(amplitudes_m, dtype=float)
     if amps.ndim != 1 or amps.size == 0:
