@@ -9,6 +9,8 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
@@ -75,6 +77,23 @@ def _progress_bar(args: argparse.Namespace) -> Any:
     return tqdm(total=100, unit="%", desc="cberb transient", file=sys.stderr, leave=False)
 
 
+@contextmanager
+def _progress(args: argparse.Namespace) -> Iterator[Callable[[float], None]]:
+    """A progress callback (fraction done) on the bar, closed when the block ends."""
+    bar = _progress_bar(args)
+
+    def progress(fraction: float) -> None:
+        if bar is not None:
+            bar.n = round(100 * fraction)
+            bar.refresh()
+
+    try:
+        yield progress
+    finally:
+        if bar is not None:
+            bar.close()
+
+
 def _sweep_grid(op: OperatingPoint) -> np.ndarray:
     """0.025 um steps to 0.4 um, short of where ``check_amplitude`` refuses either mode."""
     limit = min(op.device.gap / 3.0 - dm.deflection_m for dm in (op.sense, op.drive))
@@ -96,21 +115,11 @@ def _cmd_amplitude_sweep(
         flags = ", ".join("--" + g.replace("_", "-") for g in given)
         raise ParameterError(f"--plot-amplitude sweeps the amplitude at rest; drop {flags}")
     grid = _sweep_grid(op)
-    bar = _progress_bar(args)
-
-    def progress(fraction: float) -> None:
-        if bar is not None:
-            bar.n = round(100 * fraction)
-            bar.refresh()
-
-    try:
+    with _progress(args) as progress:
         sweep = amplitude_sweep(
             op, grid, duration_s=args.duration or SWEEP_DURATION_S,
             steps_per_period=args.steps_per_period, progress=progress,
         )  # fmt: skip
-    finally:
-        if bar is not None:
-            bar.close()
     from .transient_plot import plot_amplitude_sweep
 
     title = (
@@ -174,22 +183,12 @@ def cmd_transient(args: argparse.Namespace) -> dict[str, Any]:
     if args.duration is None:
         raise ParameterError("give --duration S (the simulated time)")
     profile = _profile(args)
-    bar = _progress_bar(args)
-
-    def progress(fraction: float) -> None:
-        if bar is not None:
-            bar.n = round(100 * fraction)
-            bar.refresh()
-
-    try:
+    with _progress(args) as progress:
         res = simulate(
             op, profile, args.duration, loops=loops, steps_per_period=args.steps_per_period,
             temperature_k=extra.get("temperature_k", 300.0), thermal=args.thermal,
             seed=args.seed, progress=progress,
         )  # fmt: skip
-    finally:
-        if bar is not None:
-            bar.close()
     if args.plot:
         from .transient_plot import plot_transient
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -37,14 +38,7 @@ def plot_transient(res: TransientResult, path: str | Path, *, tracker_bandwidth_
     axes[1].plot(t * 1e3, split, "C0", lw=1, label="loops")
     axes[1].plot(t * 1e3, res.quasi_static_upper_hz - res.quasi_static_lower_hz, "k:",
                  label="quasi-static eigenfrequencies")  # fmt: skip
-    axes[1].set_ylabel("split, Hz")
-    axes[1].set_xlabel("time, ms")
-    axes[1].legend(fontsize=8)
-    fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return _finish(fig, axes[1], "split, Hz", "time, ms", path)
 
 
 def plot_amplitude_sweep(sweep: AmplitudeSweep, path: str | Path, *, title: str) -> Path:
@@ -73,9 +67,18 @@ def plot_amplitude_sweep(sweep: AmplitudeSweep, path: str | Path, *, title: str)
     axes[0].set_title(title, fontsize=9)
     axes[0].legend(fontsize=8)
     axes[1].axhline(0.0, color="k", lw=0.5)
-    axes[1].set_ylabel("time / averaging - 1, % (next order: A^4)")
-    axes[1].set_xlabel("CoM carrier amplitude, um")
-    axes[1].legend(fontsize=8)
+    return _finish(
+        fig, axes[1], "time / averaging - 1, % (next order: A^4)", "CoM carrier amplitude, um", path
+    )
+
+
+def _finish(fig: Any, bottom: Any, ylabel: str, xlabel: str, path: str | Path) -> Path:
+    """Label and legend the bottom axes, write the figure as a PNG and close it."""
+    import matplotlib.pyplot as plt
+
+    bottom.set_ylabel(ylabel)
+    bottom.set_xlabel(xlabel)
+    bottom.legend(fontsize=8)
     fig.tight_layout()
     out = Path(path)
     fig.savefig(out, dpi=110)
