@@ -168,16 +168,47 @@ def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
 # --- replay -----------------------------------------------------------------------------
 
 
+def replay_flags(args: argparse.Namespace) -> Any:
+    """The operating-point flags of ``cberb replay`` / ``cberb allan``."""
+    from cberb_ros.bags.replay_source import OperatingPointFlags
+
+    return OperatingPointFlags(
+        vdc_drive=args.vdc_drive,
+        vdc_sense=args.vdc_sense,
+        mode_match=args.mode_match,
+        assignments=tuple(args.set),
+    )
+
+
+def damage_line(command: str, bag: str, damaged: Mapping[str, Any]) -> str:
+    """One stderr line: what of a damaged bag was skipped."""
+    ranges = damaged["byte_ranges"]
+    where = ", ".join(f"{Path(r['file']).name} {r['start']}-{r['end']}" for r in ranges[:3])
+    more = f" and {len(ranges) - 3} more" if len(ranges) > 3 else ""
+    lost = damaged["messages_lost"]
+    lost_text = "messages lost: unknown" if lost is None else f"{sum(lost.values())} messages lost"
+    return (
+        f"cberb {command}: {bag}: damaged bag; {damaged['chunks']} chunk(s) dropped "
+        f"(bytes {where}{more}), {lost_text}; replayed what is intact\n"
+    )
+
+
 def cmd_replay(args: argparse.Namespace) -> dict[str, Any]:
     from cberb_ros.bags.replay import plot_replay, replay_bag
 
-    result = replay_bag(args.bag, allan=not args.no_allan)
+    result = replay_bag(
+        args.bag, allan=not args.no_allan, flags=replay_flags(args), topics=args.topics
+    )
     out = result.as_dict()
+    for note in result.notes:
+        sys.stderr.write(f"cberb replay: {note}\n")
     if result.truncated:
         sys.stderr.write(
             f"cberb replay: {args.bag}: truncated bag; replayed the {out['samples']} samples "
             f"that could be read ({result.recovered_message_count} messages recovered)\n"
         )
+    if out["damaged"]:
+        sys.stderr.write(damage_line("replay", args.bag, out["damaged"]))
     out["plot"] = None
     if args.plot:
         out["plot"] = str(plot_replay(result, args.plot))
@@ -202,6 +233,8 @@ def _replay_human(out: dict[str, Any]) -> dict[str, Any]:
             f"{out['samples']} ({out['valid_samples']} valid) over {out['duration_s']:.3f} s"
         ),
         "truncated": out["truncated"],
+        "damaged": bool(out["damaged"]),
+        "operating point from": out["operating_point_from"],
         "command": out["command_source"],
     }
     for topic, agree in out["offline_vs_online"].items():
@@ -401,7 +434,26 @@ def _add_replay(sub: Any, common: argparse.ArgumentParser) -> None:
     p.add_argument("bag", metavar="BAG", help="bag directory or .mcap file")
     p.add_argument("--plot", metavar="FILE.png", help="write a plot of rates, errors, latency")
     p.add_argument("--no-allan", action="store_true", help="skip the Allan deviation")
+    _operating_point_options(p)
     p.set_defaults(handler=cmd_replay)
+
+
+def _operating_point_options(p: argparse.ArgumentParser) -> None:
+    """Flags that give (or override) a bag's operating point, and the gyro's topics."""
+    p.add_argument(
+        "--vdc-drive",
+        type=voltage,
+        metavar="V",
+        help="drive bias, V: mismatched (overrides the bag's operating point)",
+    )
+    p.add_argument("--vdc-sense", type=voltage, metavar="V", help="sense bias, V")
+    p.add_argument("--mode-match", action="store_true", help="drive bias matched to --vdc-sense")
+    p.add_argument(
+        "--topics",
+        nargs="+",
+        metavar="TOPIC",
+        help="the gyro's topics when the bag holds several (found by type and name)",
+    )
 
 
 def _add_record(sub: Any, common: argparse.ArgumentParser) -> None:

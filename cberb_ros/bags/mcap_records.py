@@ -12,6 +12,7 @@ from __future__ import annotations
 import struct
 from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
@@ -42,6 +43,48 @@ class ChannelMessages:
 
     log_time_ns: npt.NDArray[np.int64]
     payloads: list[bytes]
+
+
+@dataclass
+class Damage:
+    """A byte range of a file that did not check, and what was lost with it.
+
+    ``kind`` is ``chunk`` (a chunk whose records were dropped), ``records`` (a stretch the
+    reader could not frame into records), ``index`` (a message index or summary record:
+    rebuilt, nothing lost), ``summary`` (the summary section: rebuilt) or ``data`` (the
+    data-section CRC fails although every chunk checks). ``lost_channels`` counts the lost
+    messages per channel id where a message index tells (``{}``: none lost; None: unknown);
+    ``messages_lost`` is the same per topic.
+    """
+
+    path: Path
+    start: int
+    end: int
+    kind: str
+    reason: str
+    lost_channels: dict[int, int] | None = None
+    messages_lost: dict[str, int] | None = None
+
+    def __str__(self) -> str:
+        """One line for logs and the CLI."""
+        lost = (
+            "messages lost: unknown"
+            if self.messages_lost is None
+            else f"messages lost: {sum(self.messages_lost.values())}"
+        )
+        where = f"{self.path}: bytes {self.start}-{self.end}"
+        return f"{where} {self.kind} damaged ({self.reason}); {lost}"
+
+    def as_dict(self) -> dict[str, object]:
+        """JSON-ready form."""
+        return {
+            "file": str(self.path),
+            "start": self.start,
+            "end": self.end,
+            "kind": self.kind,
+            "reason": self.reason,
+            "messages_lost": None if self.messages_lost is None else dict(self.messages_lost),
+        }
 
 
 def channels_from(

@@ -12,7 +12,9 @@ operating point the bag carries (``GyroConfig.from_custom_data``). It then compa
 * latencies from stamps, and the Allan deviation of the rate error
   (:mod:`cberb_ros.bags.replay_metrics`).
 
-A truncated bag is replayed as far as it can be read; the result says how much.
+The bag may come from any tool (:mod:`cberb_ros.bags.replay_source` finds its topics and its
+operating point). A truncated bag is replayed as far as it can be read, a damaged one from
+its intact chunks; the result says how much was lost.
 The JSON layout of :meth:`ReplayResult.as_dict` is documented in docs/bags.md; the plot
 is :func:`cberb_ros.bags.replay_plot.plot_replay`.
 """
@@ -20,6 +22,7 @@ is :func:`cberb_ros.bags.replay_plot.plot_replay`.
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,6 +33,7 @@ import numpy.typing as npt
 from cberb_ros.bags.cdr import decode_imu, decode_vector3_stamped
 from cberb_ros.bags.config import GyroConfig, operating_point_summary
 from cberb_ros.bags.errors import BagError
+from cberb_ros.bags.mcap_records import Damage
 from cberb_ros.bags.reader import BagReader
 from cberb_ros.bags.replay_command import commanded_rate, fit_profile_t0
 from cberb_ros.bags.replay_metrics import (
@@ -42,16 +46,12 @@ from cberb_ros.bags.replay_metrics import (
     tracking_lag_s,
 )
 from cberb_ros.bags.replay_plot import plot_replay
-from cberb_ros.interfaces import (
-    DIAGNOSTICS,
-    GYRO_TOPICS,
-    IMU_DATA_RAW,
-    MODAL_FREQUENCIES,
-    NS_PER_S,
-    RATE_ESTIMATE,
-    SPIN_RATE_CMD,
-    TOPIC_TYPES,
+from cberb_ros.bags.replay_source import (
+    OperatingPointFlags,
+    find_gyro_topics,
+    resolve_config,
 )
+from cberb_ros.interfaces import IMU_DATA_RAW, NS_PER_S, RATE_ESTIMATE
 from cberb_ros.sensor.estimation import RateEstimator
 from cberb_ros.sensor.operating import max_rate_rad_s
 
@@ -78,6 +78,13 @@ class ReplayResult:
     metrics: dict[str, Any] = field(default_factory=dict)
     messages_read: int = 0
     elapsed_s: float = 0.0
+    operating_point_from: str = "custom_data"
+    damage: tuple[Damage, ...] = ()
+    notes: tuple[str, ...] = ()
+
+    def damaged_summary(self) -> dict[str, Any] | None:
+        """The ``damaged`` object: chunks dropped, byte ranges, messages lost (None: intact)."""
+        return damaged_summary(self.damage)
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready summary (no arrays of samples, except the Allan curve)."""
@@ -98,6 +105,8 @@ class ReplayResult:
             "duration_s": _duration_s(self.offline.stamp_ns),
             "online_topic": self.online_topic,
             "command_source": self.command_source,
+            "operating_point_from": self.operating_point_from,
+            "damaged": self.damaged_summary(),
         }
         out.update(self.metrics)
         out["messages_read"] = self.messages_read
@@ -111,49 +120,74 @@ def _duration_s(stamps: IntArray) -> float:
     return float(stamps[-1] - stamps[0]) / NS_PER_S if stamps.size > 1 else 0.0
 
 
-def _find_topic(topics: dict[str, Any], name: str) -> str | None:
-    """``name`` itself, or the one topic ending in it (a namespaced node)."""
-    if name in topics:
-        return name
-    matches = [t for t in topics if t.endswith(name)]
-    return matches[0] if len(matches) == 1 else None
+def damaged_summary(damage: Sequence[Damage]) -> dict[str, Any] | None:
+    """Damage as JSON: chunks dropped, each byte range, messages lost per topic.
+
+    ``messages_lost`` is null when some damaged range had no message index to tell.
+    """
+    if not damage:
+        return None
+    lost: dict[str, int] | None = {}
+    for d in damage:
+        if d.messages_lost is None:
+            lost = None
+        elif lost is not None:
+            for topic, n in d.messages_lost.items():
+                lost[topic] = lost.get(topic, 0) + n
+    return {
+        "chunks": sum(1 for d in damage if d.kind == "chunk"),
+        "byte_ranges": [d.as_dict() for d in damage],
+        "messages_lost": lost,
+    }
 
 
-def replay_bag(path: str | Path, *, allan: bool = True) -> ReplayResult:
+def replay_bag(
+    path: str | Path,
+    *,
+    allan: bool = True,
+    flags: OperatingPointFlags | None = None,
+    topics: Sequence[str] | None = None,
+) -> ReplayResult:
     """Replay a gyro bag offline and score it; see the module docstring.
 
+    Args:
+        path: Bag directory or .mcap file.
+        allan: Whether to compute the Allan deviation.
+        flags: Operating-point flags (``cberb replay --vdc-drive ...``): they give the
+            operating point of a bag that does not carry one, and override one that does.
+        topics: The topics to find the gyro among (``--topics``); None: the whole bag.
+
     Raises:
-        BagError: Missing path, not a bag, empty directory, no gyro topics, no cberb_ros
-            configuration in the bag, or a corrupt (not merely truncated) file.
+        BagError: Missing path, not a bag, empty directory, no gyro topics, no operating
+            point from the bag or the flags, or nothing of the frequency topic intact.
     """
     t_start = time.perf_counter()
     with BagReader(path) as reader:
-        topics = {name: info.message_count for name, info in reader.topics.items()}
-        names = {t: _find_topic(topics, t) for t in GYRO_TOPICS}
-        freq_topic = names[MODAL_FREQUENCIES]
-        if freq_topic is None:
-            missing = [t for t in GYRO_TOPICS if names[t] is None]
-            msg = (
-                f"{reader.path}: no {MODAL_FREQUENCIES} topic, nothing to invert (missing "
-                f"gyro topics {missing}; topics in the bag: {sorted(topics) or 'none'})"
-            )
-            raise BagError(msg)
-        for expected, found in names.items():
-            if found is None:
-                continue
-            got = reader.topics[found].msgtype
-            if got != TOPIC_TYPES[expected]:
-                msg = f"{reader.path}: topic {found} has type {got}, not {TOPIC_TYPES[expected]}"
-                raise BagError(msg)
-        if topics[freq_topic] == 0 and not reader.truncated:
+        counts = {name: info.message_count for name, info in reader.topics.items()}
+        gyro = find_gyro_topics(reader.topics, topics, str(reader.path))
+        freq_topic = gyro.frequencies
+        if counts[freq_topic] == 0 and not reader.truncated:
             msg = f"{reader.path}: {freq_topic} has no messages"
             raise BagError(msg)
-        config = GyroConfig.from_custom_data(reader.read_custom_data(), where=str(reader.path))
-        wanted = [v for k, v in names.items() if v is not None and k != DIAGNOSTICS]
+        resolved = resolve_config(reader, gyro, flags)
+        config = resolved.config
+        names = gyro.by_role()
+        wanted = [v for v in (gyro.command, freq_topic, gyro.imu, gyro.rate_estimate) if v]
         raw = reader.read_messages(wanted)
         truncated = reader.truncated
         truncation = [str(t) for t in reader.truncations]
         recovered = reader.recovered_message_count
+        damage = reader.damage
+        notes = [reader.metadata_problem] if reader.metadata_problem else []
+        notes += resolved.notes
+    if not len(raw[freq_topic]):
+        lost = damaged_summary(damage)
+        msg = (
+            f"{reader.path}: nothing of {freq_topic} is intact"
+            + (f" ({len(damage)} damaged ranges)" if lost else "")
+            + (f"; {truncation[0]}" if truncation else "")
+        )
+        raise BagError(msg)
     messages_read = sum(len(r) for r in raw.values())
 
     op = config.operating_point()
@@ -187,9 +221,13 @@ def replay_bag(path: str | Path, *, allan: bool = True) -> ReplayResult:
         online_topic = next((t for t in ONLINE_TOPICS if t in online), None)
 
     # Commanded rate on the frequency stamps.
-    cmd_name = names[SPIN_RATE_CMD]
+    cmd_name = gyro.command
     command, source = commanded_rate(
-        config, offline.stamp_ns, offline.rate_rad_s, None if cmd_name is None else raw[cmd_name]
+        config,
+        offline.stamp_ns,
+        offline.rate_rad_s,
+        None if cmd_name is None else raw[cmd_name],
+        profile_known=resolved.profile_known,
     )
 
     metrics = replay_metrics(config, offline, valid, online, online_topic, command, allan)
@@ -200,7 +238,7 @@ def replay_bag(path: str | Path, *, allan: bool = True) -> ReplayResult:
     result = ReplayResult(
         path=Path(path),
         config=config,
-        topics=topics,
+        topics=counts,
         truncated=truncated,
         truncation=truncation,
         recovered_message_count=recovered,
@@ -213,13 +251,18 @@ def replay_bag(path: str | Path, *, allan: bool = True) -> ReplayResult:
         command_source=source,
         metrics=metrics,
         messages_read=messages_read,
+        operating_point_from=resolved.source,
+        damage=damage,
+        notes=tuple(notes),
     )
     result.elapsed_s = time.perf_counter() - t_start
     return result
 
 
 __all__ = [
+    "OperatingPointFlags",
     "ReplayResult",
+    "damaged_summary",
     "Series",
     "allan_deviation",
     "error_stats",

@@ -26,6 +26,8 @@ def commanded_rate(
     stamp_ns: IntArray,
     estimate: FloatArray,
     commands: RawMessages | None,
+    *,
+    profile_known: bool = True,
 ) -> tuple[FloatArray | None, str]:
     """The commanded rate on ``stamp_ns`` and where it comes from (``command_source``).
 
@@ -34,6 +36,8 @@ def commanded_rate(
         stamp_ns: Stamps of the frequency pairs.
         estimate: Offline estimate on those stamps (NaN where invalid), for the profile fit.
         commands: The bag's ``/spin_rate_cmd`` messages, or None when it has no such topic.
+        profile_known: Whether the configuration's profile is the one the bag was made with
+            (not so when the operating point came from diagnostics or flags alone).
 
     Returns:
         The command (None when there is none to compare with) and its source: ``/spin_rate_cmd``,
@@ -41,6 +45,8 @@ def commanded_rate(
     """
     if commands is not None and len(commands):
         return held_commands(commands, stamp_ns, config.axis_index), SPIN_RATE_CMD
+    if not profile_known:
+        return None, "none"
     if config.source == "record" or commands is None:
         kind = config.profile.kind
         if kind == "none":

@@ -56,8 +56,11 @@ def test_metadata_naming_a_missing_file(tmp_path: Path) -> None:
 def test_garbage_metadata(tmp_path: Path) -> None:
     bag = _small_bag(tmp_path / "b")
     (bag / "metadata.yaml").write_text("::: [unclosed")
-    with pytest.raises(BagError, match=r"metadata.yaml: cannot read bag metadata"):
-        BagReader(bag)
+    # The .mcap files are read as they are; the reader says what is wrong and what fixes it.
+    reader = BagReader(bag)
+    assert "metadata.yaml: cannot read bag metadata" in reader.metadata_problem
+    assert f"cberb bag-repair {bag}" in reader.metadata_problem
+    assert reader.topics["/v"].message_count == 1
     # repair replaces an unreadable metadata.yaml
     report = repair_bag(bag)
     assert dict(report.messages_per_topic) == {"/v": 1}

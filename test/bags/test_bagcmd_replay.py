@@ -34,6 +34,8 @@ TOP_KEYS = {
     "duration_s",
     "online_topic",
     "command_source",
+    "operating_point_from",
+    "damaged",
     "offline_vs_online",
     "errors",
     "latency",
@@ -78,6 +80,7 @@ def test_replay_json_keys_identity_and_metrics(
     out, err = replay_json(capsys, str(sine_bag), "--plot", str(plot))
     assert set(out) == TOP_KEYS
     assert err == ""
+    assert out["operating_point_from"] == "custom_data" and out["damaged"] is None
     assert plot.stat().st_size > 10_000 and plot.read_bytes()[:4] == b"\x89PNG"
     assert out["samples"] == out["valid_samples"] == 8000
     assert out["online_topic"] == "/rate_estimate" and out["command_source"] == "/spin_rate_cmd"
