@@ -88,8 +88,11 @@ def _floored(
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Invalid pairs at most ``tol_hz`` below the zero-rate split (and at its mean) read 0."""
     with np.errstate(invalid="ignore"):
-        split = hi - lo
         mean = 0.5 * (lo + hi)
+        # The split the inversion sees, (f2 - f1)(f2 + f1) / (2 f_mean0): a drift common to
+        # both modes moves the mean, and with it this product, below the rest value while
+        # the bare difference stays above it.
+        split = (hi - lo) * (hi + lo) / (2.0 * np.asarray(zero_mean_hz))
         floor = (
             ~valid
             & (lo > 0)
@@ -104,8 +107,8 @@ def _at_floor(
     lo: float, hi: float, zero_split_hz: float, zero_mean_hz: float, tol_hz: float
 ) -> bool:
     """``_floored``'s test for one pair in plain floats (the same operations)."""
-    split = hi - lo
     mean = 0.5 * (lo + hi)
+    split = (hi - lo) * (hi + lo) / (2.0 * zero_mean_hz)
     return (
         lo > 0
         and split <= zero_split_hz

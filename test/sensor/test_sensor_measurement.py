@@ -243,3 +243,16 @@ def test_noise_settings_numbers() -> None:
 def test_bad_seed_is_an_error(matched: OperatingPoint) -> None:
     with pytest.raises(ParameterError, match="seed"):
         FmGyroSimulator(matched, seed=-1)
+
+
+@pytest.mark.parametrize(("vdc_drive", "vdc_sense"), [(0.0, 0.0), (10.0, 5.0)])
+def test_common_drift_at_rest_never_invalidates_a_sample(
+    vdc_drive: float, vdc_sense: float
+) -> None:
+    """A drift common to both modes lowers the mean, and with it (f2 - f1)(f2 + f1), below
+    the rest value while f2 - f1 stays above: the floor reads it as rest, not as no rate."""
+    op = OperatingPoint(DeviceParameters(), vdc_drive, vdc_sense, quality_factor=1e4)
+    m = FmGyroSimulator(op, NoiseSettings(), sample_rate_hz=200.0, seed=1).simulate(
+        np.zeros(100_000)
+    )
+    assert m.valid.all()
