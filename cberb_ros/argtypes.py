@@ -20,6 +20,7 @@ __all__ = [
     "mode_count",
     "non_negative_float",
     "positive_float",
+    "add_bias_options",
     "setting_value",
     "voltage",
     "whirl_value",
@@ -112,3 +113,18 @@ def setting_value(setting: Setting, *, high: float | None = None) -> Callable[[s
 
     parse.__name__ = setting.name
     return parse
+
+
+def add_bias_options(parser: argparse.ArgumentParser, *, drive_help: str, sense_help: str) -> None:
+    """``--vdc-drive V``, ``--vdc-sense V`` and ``--mode-match``, one rule for every command.
+
+    ``--vdc-drive`` chooses a mismatched point; without it the drive bias is matched
+    (``cberb_ros.sensor.settings.values_from_options`` applies the rule).
+    """
+    parser.add_argument("--vdc-drive", type=voltage, metavar="V", help=drive_help)
+    parser.add_argument("--vdc-sense", type=voltage, metavar="V", help=sense_help)
+    parser.add_argument(
+        "--mode-match",
+        action="store_true",
+        help="match the drive frequency to the sense frequency at --vdc-sense",
+    )

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from .argtypes import finite_float, voltage
+from .argtypes import add_bias_options, finite_float
 from .sensor.budget import DEFAULT_RATE_RAD_S, budget
 from .sensor.settings import (
     noise_from,
@@ -64,15 +64,10 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
             "coefficients. --set takes every gyro_sim setting (see docs/nodes.md)."
         ),
     )
-    p.add_argument(
-        "--vdc-drive",
-        type=voltage,
-        metavar="V",
-        help="drive bias, V (mismatched; without it the drive bias is matched)",
-    )
-    p.add_argument("--vdc-sense", type=voltage, metavar="V", help="sense bias, V (5)")
-    p.add_argument(
-        "--mode-match", action="store_true", help="match the drive to the sense mode (default)"
+    add_bias_options(
+        p,
+        drive_help="drive bias, V (mismatched; without it the drive bias is matched)",
+        sense_help="sense bias, V (5)",
     )
     p.add_argument(
         "--omega",

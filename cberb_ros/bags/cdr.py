@@ -142,12 +142,7 @@ def encode_imu(
         linear_acceleration_m_s2: Shape (N, 3).
         linear_acceleration_cov: Shape (N, 9).
 
-    Returns:
-        ``(N, size)`` uint8 array; row ``i`` is the CDR payload of message ``i``.
-
-    Raises:
-        BagError: Shapes disagree, a stamp does not fit int32 seconds, or the frame_id
-            contains a NUL.
+    Returns and raises as ``encode_vector3_stamped``.
     """
     stamps = _as_stamps(stamp_ns)
     n = stamps.shape[0]

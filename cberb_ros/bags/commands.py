@@ -14,7 +14,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from cberb_ros.argtypes import non_negative_float, positive_float, setting_value, voltage
+from cberb_ros.argtypes import add_bias_options, non_negative_float, positive_float, setting_value
 from cberb_ros.bags.config import GyroConfig, command_line
 from cberb_ros.bags.errors import BagError
 from cberb_ros.interfaces import RECORDED_TOPICS
@@ -341,6 +341,10 @@ def _help(s: Setting) -> str:
     return f"{s.doc}{unit} ({s.default})"
 
 
+def _subcommand(sub: Any, common: argparse.ArgumentParser, name: str, text: str) -> Any:
+    return sub.add_parser(name, parents=[common], help=text)
+
+
 def _metavar(s: Setting) -> str:
     if s.kind == "integer":
         return "N"
@@ -350,9 +354,7 @@ def _metavar(s: Setting) -> str:
 
 
 def _add_simulate(sub: Any, common: argparse.ArgumentParser) -> None:
-    p = sub.add_parser(
-        "simulate", parents=[common], help="gyro_sim's model offline, straight into a bag"
-    )
+    p = _subcommand(sub, common, "simulate", "gyro_sim's model offline, straight into a bag")
     p.add_argument(
         "--profile",
         dest="profile",
@@ -364,48 +366,23 @@ def _add_simulate(sub: Any, common: argparse.ArgumentParser) -> None:
         "--duration", type=positive_float, required=True, metavar="S", help="simulated s"
     )
     p.add_argument("--output", required=True, metavar="DIR", help="bag directory to create")
-    p.add_argument(
-        "--vdc-drive",
-        type=voltage,
-        metavar="V",
-        help="drive bias, V (mismatched; without it the drive bias is matched)",
-    )
-    p.add_argument(
-        "--vdc-sense",
-        type=voltage,
-        metavar="V",
-        help=f"sense bias, V ({setting('vdc_sense').default:g})",
-    )
-    p.add_argument(
-        "--mode-match",
-        action="store_true",
-        help="match the drive frequency to the sense frequency (the default)",
+    add_bias_options(
+        p,
+        drive_help="drive bias, V (mismatched; without it the drive bias is matched)",
+        sense_help=f"sense bias, V ({setting('vdc_sense').default:g})",
     )
     # Every other flag of a setting: type, range, default and help from the schema.
     for s in _flag_settings():
         if s.name in (*_BIASES, "profile"):
             continue
+        kw: dict[str, Any] = {"dest": s.name, "default": s.default, "help": s.doc}
         if s.kind == "bool":
-            p.add_argument(
-                s.cli_flag,
-                dest=s.name,
-                action=argparse.BooleanOptionalAction,
-                default=s.default,
-                help=s.doc,
-            )
+            kw["action"] = argparse.BooleanOptionalAction
         elif s.choices:
-            p.add_argument(
-                s.cli_flag, dest=s.name, choices=s.choices, default=s.default, help=s.doc
-            )
+            kw["choices"] = s.choices
         else:
-            p.add_argument(
-                s.cli_flag,
-                dest=s.name,
-                type=setting_value(s, high=s.flag_high),
-                default=s.default,
-                metavar=_metavar(s),
-                help=_help(s),
-            )
+            kw.update(type=setting_value(s, high=s.flag_high), metavar=_metavar(s), help=_help(s))
+        p.add_argument(s.cli_flag, **kw)
     p.add_argument(
         "--start-ns",
         type=int,
@@ -418,10 +395,8 @@ def _add_simulate(sub: Any, common: argparse.ArgumentParser) -> None:
 
 
 def _add_replay(sub: Any, common: argparse.ArgumentParser) -> None:
-    p = sub.add_parser(
-        "replay",
-        parents=[common],
-        help="invert a bag's frequencies offline and score the estimates",
+    p = _subcommand(
+        sub, common, "replay", "invert a bag's frequencies offline and score the estimates"
     )
     p.add_argument("bag", metavar="BAG", help="bag directory or .mcap file")
     p.add_argument("--plot", metavar="FILE.png", help="write a plot of rates, errors, latency")
@@ -432,14 +407,11 @@ def _add_replay(sub: Any, common: argparse.ArgumentParser) -> None:
 
 def _operating_point_options(p: argparse.ArgumentParser) -> None:
     """Flags that give (or override) a bag's operating point, and the gyro's topics."""
-    p.add_argument(
-        "--vdc-drive",
-        type=voltage,
-        metavar="V",
-        help="drive bias, V: mismatched (overrides the bag's operating point)",
+    add_bias_options(
+        p,
+        drive_help="drive bias, V: mismatched (overrides the bag's operating point)",
+        sense_help="sense bias, V",
     )
-    p.add_argument("--vdc-sense", type=voltage, metavar="V", help="sense bias, V")
-    p.add_argument("--mode-match", action="store_true", help="drive bias matched to --vdc-sense")
     p.add_argument(
         "--topics",
         nargs="+",
@@ -449,14 +421,10 @@ def _operating_point_options(p: argparse.ArgumentParser) -> None:
 
 
 def _add_record(sub: Any, common: argparse.ArgumentParser) -> None:
-    p = sub.add_parser("record", parents=[common], help="record the gyro topics into a bag")
+    p = _subcommand(sub, common, "record", "record the gyro topics into a bag")
     p.add_argument("output_dir", metavar="OUTPUT_DIR", help="bag directory to create")
-    p.add_argument(
-        "--duration",
-        type=positive_float,
-        metavar="S",
-        help="stop S seconds after the first message (default: at Ctrl-C)",
-    )
+    stop = "stop S seconds after the first message (default: at Ctrl-C)"
+    p.add_argument("--duration", type=positive_float, metavar="S", help=stop)
     p.add_argument(
         "--topics",
         nargs="+",
@@ -468,7 +436,7 @@ def _add_record(sub: Any, common: argparse.ArgumentParser) -> None:
 
 
 def _add_play(sub: Any, common: argparse.ArgumentParser) -> None:
-    p = sub.add_parser("play", parents=[common], help="publish a bag back into ROS (+ /clock)")
+    p = _subcommand(sub, common, "play", "publish a bag back into ROS (+ /clock)")
     p.add_argument("bag", metavar="BAG", help="bag directory or .mcap file")
     p.add_argument(
         "--rate",
@@ -496,10 +464,8 @@ def _add_play(sub: Any, common: argparse.ArgumentParser) -> None:
 
 
 def _add_bag_repair(sub: Any, common: argparse.ArgumentParser) -> None:
-    p = sub.add_parser(
-        "bag-repair",
-        parents=[common],
-        help="rebuild metadata.yaml and the index of an interrupted bag",
+    p = _subcommand(
+        sub, common, "bag-repair", "rebuild metadata.yaml and the index of an interrupted bag"
     )
     p.add_argument("dir", metavar="DIR", help="bag directory")
     p.set_defaults(handler=cmd_bag_repair)

@@ -37,19 +37,7 @@ from typing import Any
 
 from cberb_ros import __version__
 from cberb_ros.bags.errors import BagError
-from cberb_ros.interfaces import (
-    AXES,
-    DIAGNOSTIC_ARRAY,
-    DIAGNOSTICS,
-    GYRO_TOPICS,
-    IMU,
-    IMU_DATA_RAW,
-    MODAL_FREQUENCIES,
-    RATE_ESTIMATE,
-    SPIN_RATE_CMD,
-    TOPIC_TYPES,
-    VECTOR3_STAMPED,
-)
+from cberb_ros.interfaces import AXES
 from cberb_ros.model.errors import CberbError
 from cberb_ros.model.gyroscopic import coupled_frequencies
 from cberb_ros.model.parameters import DeviceParameters
@@ -271,24 +259,13 @@ def command_line(argv: Sequence[str]) -> str:
 
 
 __all__ = [
-    "AXES",
     "DEVICE_NAMES",
-    "DIAGNOSTICS",
-    "DIAGNOSTIC_ARRAY",
-    "GYRO_TOPICS",
-    "IMU",
-    "IMU_DATA_RAW",
     "KEY_COMMAND",
     "KEY_FORMAT",
     "KEY_OPERATING_POINT",
     "KEY_PARAMETERS",
     "KEY_SOURCE",
     "KEY_VERSION",
-    "MODAL_FREQUENCIES",
-    "RATE_ESTIMATE",
-    "SPIN_RATE_CMD",
-    "TOPIC_TYPES",
-    "VECTOR3_STAMPED",
     "GyroConfig",
     "command_line",
     "operating_point_summary",

@@ -17,8 +17,7 @@ from __future__ import annotations
 from collections.abc import Collection, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path, PurePath
-from types import TracebackType
-from typing import Any, Literal, Self
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -26,6 +25,7 @@ import yaml
 
 from cberb_ros.bags.cdr import split_rows
 from cberb_ros.bags.errors import BagError
+from cberb_ros.bags.lifecycle import Closing
 from cberb_ros.bags.mcap_chunks import RecordError, chunk_records
 from cberb_ros.bags.mcap_records import Damage, McapChannel, channels_from, order_by_time
 from cberb_ros.bags.mcap_survey import ChunkEntry, McapSurvey, lost_counts, open_mcap, read_chunk
@@ -123,7 +123,7 @@ class _File:
     channels: dict[int, McapChannel] = field(default_factory=dict)
 
 
-class BagReader:
+class BagReader(Closing):
     """Open a bag directory (MCAP or sqlite3 storage) or a bare .mcap file.
 
     Opening reads metadata.yaml and each file's summary; a file without a usable summary
@@ -271,20 +271,6 @@ class BagReader:
 
     def close(self) -> None:
         """Nothing is held open between calls; kept for the context manager."""
-
-    def __enter__(self) -> Self:
-        """The reader itself."""
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> Literal[False]:
-        """Close."""
-        self.close()
-        return False
 
     # --- internals ------------------------------------------------------------------
 

@@ -5,8 +5,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from types import TracebackType
-from typing import Literal, Self
 
 import numpy as np
 import numpy.typing as npt
@@ -14,6 +12,7 @@ import numpy.typing as npt
 from cberb_ros import __version__
 from cberb_ros.bags.cdr import typestore
 from cberb_ros.bags.errors import BagError
+from cberb_ros.bags.lifecycle import Closing
 from cberb_ros.bags.mcap_writer import DEFAULT_CHUNK_SIZE_BYTES, McapStreamWriter
 from cberb_ros.bags.metadata import (
     RELIABLE_QOS,
@@ -32,7 +31,7 @@ class _Topic:
     channel_id: int
 
 
-class BagWriter:
+class BagWriter(Closing):
     """Write a rosbag2 bag directory: ``metadata.yaml`` plus ``<name>_0.mcap``.
 
     The bag stays readable if the process dies: schemas and channels are on disk as
@@ -180,20 +179,6 @@ class BagWriter:
         self._write_metadata()
 
     close = finish
-
-    def __enter__(self) -> Self:
-        """The writer itself."""
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> Literal[False]:
-        """Finish even after an error: what was recorded stays a valid bag."""
-        self.finish()
-        return False
 
     # --- internals ------------------------------------------------------------------
 
