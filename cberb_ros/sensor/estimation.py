@@ -276,6 +276,29 @@ class RateEstimator:
             )
         )
 
+    def variance_scalar(self, lower_hz: float, upper_hz: float) -> float:
+        """``variance_from_pair`` for one pair in plain floats, bit for bit (the hot path)."""
+        sigma = self._variance_std_hz
+        if sigma == 0.0:
+            return VARIANCE_FLOOR_RAD2_S2
+        lo, hi = float(lower_hz), float(upper_hz)
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            return VARIANCE_FLOOR_RAD2_S2
+        mean = 0.5 * (lo + hi)
+        split = hi - lo
+        up = self._magnitude_scalar(mean, split + sigma)
+        down = self._magnitude_scalar(mean, split - sigma)
+        half = 0.5 * (up - down)
+        var = half * half
+        if not math.isfinite(var):
+            return VARIANCE_FLOOR_RAD2_S2
+        return max(var, VARIANCE_FLOOR_RAD2_S2)
+
+    def _magnitude_scalar(self, mean_hz: float, split_hz: float) -> float:
+        s = abs(split_hz)
+        rate, _ = self.estimate_scalar(mean_hz - 0.5 * s, mean_hz + 0.5 * s, 1)
+        return math.copysign(abs(rate), split_hz) if split_hz != 0.0 else 0.0
+
 
 class VarianceCache:
     """The estimate's variance on a per-sample path, recomputed only when |rate| has moved.
@@ -304,6 +327,6 @@ class VarianceCache:
         at = self._at
         slack = self._var**0.5 if self._measured else 0.0
         if at is None or abs(a - at) > VARIANCE_REFRESH_REL * max(a, at) + slack:
-            self._var = float(self.estimator.variance_from_pair(lower_hz, upper_hz)[0])
+            self._var = self.estimator.variance_scalar(lower_hz, upper_hz)
             self._at = a
         return self._var

@@ -309,14 +309,23 @@ class FmGyroSimulator:
         """
         rate = float(rate_rad_s)
         if rate != self._last_rate:
-            r, cl = self._clamp(np.array([rate]))
-            sweep = coupled_frequencies(self._op, r)
-            base = int(whirl_sign(self._op, r)[0])
-            f_lo, f_hi = float(sweep.lower_hz[0]), float(sweep.upper_hz[0])
-            var = self._variance.variance(float(r[0]), f_lo, f_hi)
+            # A new rate: the closed forms in plain floats, bit for bit simulate()'s numpy.
+            if not math.isfinite(rate):
+                raise ParameterError(f"rate_rad_s={rate!r} is not finite; allowed: a finite rate")
+            top = self._max_rate
+            r = min(max(rate, -top), top)
+            c = self._op.coefficients
+            pair = frequency_pair_scalar(c, self._op.time_ref_s, r, c.k_p, c.k_q)
+            if pair is None:  # unstable (clamping keeps the rate out of it): the general path
+                sweep = coupled_frequencies(self._op, np.array([r]))
+                pair = (float(sweep.lower_hz[0]), float(sweep.upper_hz[0]))
+            f_lo, f_hi = pair
+            wg = r * c.g
+            base = (wg > 0) - (wg < 0)
+            var = self._variance.variance(r, f_lo, f_hi)
             self._last_true = (f_lo, f_hi, base, var)
             self._last_rate = rate
-            self._last_applied = (float(r[0]), bool(cl[0]))
+            self._last_applied = (r, abs(rate) > top)
             self._ideal = None
         applied, clamped = self._last_applied
         f_lo, f_hi, base, var = self._last_true

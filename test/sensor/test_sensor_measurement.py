@@ -256,3 +256,17 @@ def test_common_drift_at_rest_never_invalidates_a_sample(
         np.zeros(100_000)
     )
     assert m.valid.all()
+
+
+def test_scalar_variance_is_the_vectorised_one_bit_for_bit(
+    matched: OperatingPoint, mismatched: OperatingPoint
+) -> None:
+    rng = np.random.default_rng(8)
+    for op in (matched, mismatched):
+        est = RateEstimator(op, NoiseSettings(), sample_rate_hz=1000.0)
+        rates = np.concatenate([rng.uniform(-40, 40, 300), [0.0, 1e-3, -1e-3]])
+        sweep = coupled_frequencies(op, rates)
+        lo = sweep.lower_hz + rng.normal(0, 1e-3, rates.size)
+        hi = sweep.upper_hz + rng.normal(0, 1e-3, rates.size)
+        vec = est.variance_from_pair(lo, hi)
+        assert [est.variance_scalar(a, b) for a, b in zip(lo, hi, strict=True)] == list(vec)
