@@ -330,7 +330,7 @@ def cmd_bag_repair(args: argparse.Namespace) -> dict[str, Any]:
     from cberb_ros.bags.repair import repair_bag
 
     report = repair_bag(args.dir)
-    return {
+    out = {
         "bag": str(report.path),
         "messages": dict(report.messages_per_topic),
         "message_count": report.message_count,
@@ -338,7 +338,28 @@ def cmd_bag_repair(args: argparse.Namespace) -> dict[str, Any]:
         "rewritten_files": [str(p) for p in report.rewritten_files],
         "damaged_files": [str(p) for p in report.damaged_files],
         "truncations": [str(t) for t in report.truncations],
+        "metadata_problem": report.metadata_problem or None,
+        "files": [f.as_dict() for f in report.files],
     }
+    if not args.json:
+        lines: dict[str, Any] = {k: out[k] for k in ("bag", "message_count", "was_damaged")}
+        if report.metadata_problem:
+            lines["metadata.yaml"] = f"rebuilt ({report.metadata_problem})"
+        for f in report.files:
+            lost = f.messages_lost
+            lines[f.path.name] = (
+                ("rewritten" if f.rewritten else "intact")
+                + f", {f.damaged_chunks} damaged chunk(s), "
+                + (
+                    "messages lost: unknown"
+                    if lost is None
+                    else f"{sum(lost.values())} messages lost"
+                )
+                + (f", {len(f.damage)} damaged range(s)" if f.damage else "")
+                + (", truncated" if f.truncation else "")
+            )
+        return lines
+    return out
 
 
 # --- registration -----------------------------------------------------------------------

@@ -31,6 +31,14 @@ CHUNK_FIXED = struct.Struct("<QQQII")  # start, end, uncompressed size, crc, len
 RECORD_HEAD = struct.Struct("<BQ")  # opcode, length
 CHUNK_HEAD_BYTES = RECORD_HEAD.size + CHUNK_FIXED.size  # up to the compression string
 COMPRESSIONS = ("", "zstd", "lz4")
+# The MCAP well-known encodings. A name outside them is a damaged record (there is no CRC
+# to say so): rosbag2 readers refuse, or misread, anything else.
+SCHEMA_ENCODINGS = frozenset(
+    ("", "protobuf", "flatbuffer", "ros1msg", "ros2msg", "ros2idl", "omgidl", "jsonschema")
+)
+MESSAGE_ENCODINGS = frozenset(("ros1", "cdr", "protobuf", "flatbuffer", "cbor", "msgpack", "json"))
+# Schema encodings whose data is text.
+TEXT_SCHEMA_ENCODINGS = frozenset(("ros2msg", "ros2idl", "omgidl", "jsonschema", "ros1msg"))
 # A chunk larger than this is taken for a damaged size field, not allocated.
 MAX_CHUNK_BYTES = 1 << 31
 _EXTENSION_OPCODES = 0x80
@@ -58,6 +66,22 @@ class ChunkHeader:
     def end(self) -> int:
         """File offset just past the record."""
         return self.offset + self.record_bytes
+
+
+def chunk_framed(buf: bytes | memoryview, at: int) -> bool:
+    """Whether the Chunk record at ``buf[at:]`` has fields that add up to its length.
+
+    Only the framing: the compression name and sizes may still be damaged.
+    """
+    if len(buf) - at < CHUNK_HEAD_BYTES:
+        return False
+    op, length = RECORD_HEAD.unpack_from(buf, at)
+    clen = struct.unpack_from("<I", buf, at + CHUNK_HEAD_BYTES - 4)[0]
+    p = at + CHUNK_HEAD_BYTES
+    if op != Opcode.CHUNK or clen > 64 or len(buf) - p < clen + 8:
+        return False
+    (nbytes,) = struct.unpack_from("<Q", buf, p + clen)
+    return CHUNK_FIXED.size + clen + 8 + nbytes == length
 
 
 def parse_chunk_header(buf: bytes | memoryview, at: int, file_offset: int) -> ChunkHeader:
@@ -188,7 +212,15 @@ def parse_schema(buf: bytes | memoryview, p: int, end: int) -> Schema:
         raise RecordError("schema fields do not fill the record")
     if sid == 0:
         raise RecordError("schema id 0 is reserved")
-    return Schema(id=sid, name=name, encoding=encoding, data=bytes(buf[q + 4 : end]))
+    if encoding not in SCHEMA_ENCODINGS:
+        raise RecordError(f"schema encoding {encoding!r} is not a known one")
+    data = bytes(buf[q + 4 : end])
+    if encoding in TEXT_SCHEMA_ENCODINGS:
+        try:
+            data.decode("utf-8")
+        except UnicodeDecodeError:
+            raise RecordError(f"{encoding} schema {name!r} is not UTF-8 text") from None
+    return Schema(id=sid, name=name, encoding=encoding, data=data)
 
 
 def parse_channel(buf: bytes | memoryview, p: int, end: int) -> Channel:
@@ -202,6 +234,8 @@ def parse_channel(buf: bytes | memoryview, p: int, end: int) -> Channel:
     cid, schema_id = struct.unpack_from("<HH", buf, p)
     topic, q = _string(buf, p + 4, end)
     encoding, q = _string(buf, q, end)
+    if encoding not in MESSAGE_ENCODINGS:
+        raise RecordError(f"message encoding {encoding!r} is not a known one")
     metadata = parse_string_map(buf, q, end)
     return Channel(
         id=cid, topic=topic, message_encoding=encoding, metadata=metadata, schema_id=schema_id
@@ -447,6 +481,7 @@ __all__ = [
     "ChunkHeader",
     "ChunkRecords",
     "RecordError",
+    "chunk_framed",
     "chunk_records",
     "decompress_chunk",
     "parse_channel",

@@ -9,11 +9,15 @@ records outside chunks and the data-section CRC: it is what ``bag-repair`` trust
 
 The walk tells a truncation (the file ends inside a record) from damage inside the file: a
 record that does not check is skipped when its framing holds (its end is followed by a valid
-record), and otherwise the walk resynchronises on the next record that validates on its own:
-a Chunk that decompresses to its size and CRC and tiles into records, or a Data End, Footer,
-Metadata, Attachment or Message Index record followed by another such record. Schema,
-Channel and Message records are never resynchronised on, since an uncompressed chunk holds
-exactly such records: data that failed its chunk's CRC is never taken for loose records.
+record), and otherwise the walk resynchronises on the next offset where a chain of records
+checks: records without a CRC (schemas, channels, metadata, message indexes, summary
+records) count when followed by more such records up to a chunk whose header fields
+agree with its length (its records are then checked as every chunk's are), an attachment
+whose CRC checks, the footer or the end of the file; a schema, channel, metadata or message
+index record whose fields fill it exactly also counts when damage follows it. A Message
+record never belongs to such a chain, so the records inside an uncompressed chunk (schemas,
+channels, messages) are never taken for loose records, and a chunked file's Message records
+outside chunks count as damage: data that failed its chunk's CRC is never passed on.
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ from cberb_ros.bags.mcap_chunks import (
     ChunkHeader,
     ChunkRecords,
     RecordError,
+    chunk_framed,
     chunk_records,
     decompress_chunk,
     parse_channel,
@@ -60,16 +65,24 @@ _SUMMARY_OPS = frozenset(
         Opcode.SUMMARY_OFFSET,
     )
 )
-# Opcodes a resynchronisation may land on (see the module docstring).
-_RESYNC_OPS = (
-    Opcode.CHUNK,
-    Opcode.MESSAGE_INDEX,
-    Opcode.ATTACHMENT,
-    Opcode.METADATA,
-    Opcode.DATA_END,
-    Opcode.FOOTER,
-    *sorted(_SUMMARY_OPS),
+# Opcodes a resynchronisation may land on (see the module docstring and _valid_at).
+_CHAIN_OPS = frozenset(
+    (
+        Opcode.SCHEMA,
+        Opcode.CHANNEL,
+        Opcode.CHUNK,
+        Opcode.MESSAGE_INDEX,
+        Opcode.ATTACHMENT,
+        Opcode.METADATA,
+        Opcode.DATA_END,
+        Opcode.FOOTER,
+        *_SUMMARY_OPS,
+    )
 )
+_RESYNC_OPS = tuple(sorted(_CHAIN_OPS))
+# Longest chain of unprotected records accepted before a protected one (a bag's schemas
+# and channels before its first chunk).
+_MAX_CHAIN = 256
 
 
 @dataclass
@@ -106,6 +119,7 @@ class McapSurvey:
     chunks: list[ChunkEntry] = field(default_factory=list)
     loose: list[tuple[int, int]] = field(default_factory=list)  # ranges of top-level messages
     loose_counts: dict[int, int] = field(default_factory=dict)
+    loose_time_ns: tuple[int, int] | None = None  # first and last log time of loose messages
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     attachments: list[tuple[int, int]] = field(default_factory=list)
     damage: list[Damage] = field(default_factory=list)
@@ -213,6 +227,9 @@ class _Surveyor:
         self._summary_channels: dict[int, Channel] = {}
         self._summary_metadata: dict[str, dict[str, str]] = {}
         self._summary_crc_checked = False
+        self._summary_chunks: set[int] | None = None
+        self._summary_counts: dict[int, int] = {}
+        self._first_op = 0
         self._resumed = 0
 
     def run(self, *, deep: bool) -> McapSurvey:
@@ -224,11 +241,16 @@ class _Surveyor:
                 f.seek(0)
                 head = f.read(len(MAGIC))
                 if head != MAGIC[: len(head)]:
-                    msg = (
-                        f"{self.path}: not an MCAP file (starts with {head!r}, expected {MAGIC!r})"
+                    if not self._magic_damaged(head):
+                        msg = (
+                            f"{self.path}: not an MCAP file (starts with {head!r}, expected "
+                            f"{MAGIC!r})"
+                        )
+                        raise BagError(msg)
+                    self.s.damage.append(
+                        Damage(self.path, 0, len(MAGIC), "records", "damaged magic", {})
                     )
-                    raise BagError(msg)
-                if len(head) < len(MAGIC):
+                elif len(head) < len(MAGIC):
                     self.s.truncation = f"file ends inside the magic ({self.size} bytes)"
                     return self.s
                 summary_ok = self._summary()
@@ -242,6 +264,14 @@ class _Surveyor:
             raise BagError(msg) from None
         return self.s
 
+    def _magic_damaged(self, head: bytes) -> bool:
+        """An MCAP file whose opening magic is damaged: its close or a chain of records holds."""
+        if len(head) < len(MAGIC):
+            return False
+        if self.size >= 2 * len(MAGIC) and self._read(self.size - len(MAGIC), 8) == MAGIC:
+            return True
+        return self._resync(len(MAGIC)) is not None
+
     def _reset_for_walk(self, summary_ok: bool) -> None:
         """A walk rebuilds what the summary said; a summary that checked is kept aside."""
         old = self.s
@@ -251,6 +281,8 @@ class _Surveyor:
         if summary_ok:
             self._summary_schemas, self._summary_channels = old.schemas, old.channels
             self._summary_metadata = old.metadata
+            self._summary_chunks = {c.offset for c in old.chunks}
+            self._summary_counts = dict(old.channel_message_counts)
 
     # --- summary ----------------------------------------------------------------------------
 
@@ -388,12 +420,18 @@ class _Surveyor:
                 break
             elif length > _max_length(op):
                 reason = f"implausible length {length} of a 0x{op:02x} record at byte {p}"
+            elif op >= 0x80 and not self._framing_holds(end):
+                # An extension record is only taken as one when its length leads to a
+                # record that checks; else it is a damaged byte where an opcode was.
+                reason = f"record opcode 0x{op:02x} at byte {p} whose length leads nowhere"
             if reason:
                 p = self._resync_after(p, reason)
                 previous = s.damage[-1] if s.damage else None
                 if p < 0:
                     break
                 continue
+            if p == len(MAGIC):
+                self._first_op = op
             try:
                 kept = self._record(op, p, end, length, previous, deep=deep)
             except RecordError as exc:
@@ -437,6 +475,8 @@ class _Surveyor:
 
     def _finish(self, *, deep: bool, data_end_crc: tuple[int, int] | None) -> None:
         s = self.s
+        if deep:
+            self._cross_check()
         # A summary under a CRC that checks outranks the unprotected data-section copies;
         # one without a CRC only fills what the data section lost.
         if self._summary_crc_checked:
@@ -449,6 +489,22 @@ class _Surveyor:
                 s.channels.setdefault(cid, channel)
         for name, meta in self._summary_metadata.items():
             s.metadata.setdefault(name, meta)
+        if s.loose and (s.chunks or any(d.kind == "chunk" for d in s.damage)):
+            # Writers of chunked files put every message in a chunk; a Message record
+            # between chunks is a damaged record (a message index whose opcode changed,
+            # say), not data: it carries no CRC to say otherwise.
+            for a, b in s.loose:
+                s.damage.append(
+                    Damage(
+                        self.path,
+                        a,
+                        b,
+                        "records",
+                        "message records outside the chunks of a chunked file",
+                        None,
+                    )
+                )
+            s.loose, s.loose_counts, s.loose_time_ns = [], {}, None
         counts: dict[int, int] = dict(s.loose_counts)
         for c in s.chunks:
             for cid, n in (c.counts or {}).items():
@@ -479,6 +535,75 @@ class _Surveyor:
                     )
                 )
 
+    def _cross_check(self) -> None:
+        """What a full walk can hold against a summary that parsed: every difference is damage."""
+        s = self.s
+
+        def note(start: int, end: int, kind: str, reason: str) -> None:
+            s.damage.append(Damage(self.path, start, end, kind, reason, {}))
+
+        if self._first_op != Opcode.HEADER:
+            note(len(MAGIC), len(MAGIC), "records", "the file does not start with a header record")
+        if self._summary_chunks is None:
+            return
+        walked = {c.offset for c in s.chunks}
+        damaged = {d.start for d in s.damage if d.kind == "chunk"}
+        recovered = False
+        for offset in sorted(self._summary_chunks - walked - damaged):
+            # The walk lost its way before this chunk; the summary (CRC-checked) knows it.
+            if self._chunk_from_summary(offset):
+                recovered = True
+                continue
+            d = Damage(
+                self.path,
+                offset,
+                offset,
+                "chunk",
+                f"the summary indexes a chunk at byte {offset} that does not check there",
+            )
+            s.damage.append(d)
+        if recovered:
+            s.chunks.sort(key=lambda c: c.offset)
+        if walked - self._summary_chunks:
+            note(0, 0, "index", f"{len(walked - self._summary_chunks)} chunk(s) not in the summary")
+        counts: dict[int, int] = dict(s.loose_counts)
+        for c in s.chunks:
+            for cid, n in (c.counts or {}).items():
+                counts[cid] = counts.get(cid, 0) + n
+        claimed = {k: v for k, v in self._summary_counts.items() if v}
+        if not s.damage and claimed != {k: v for k, v in counts.items() if v}:
+            note(0, 0, "index", "the summary's message counts disagree with the chunks")
+        if self._summary_crc_checked:
+            for sid, schema in self._summary_schemas.items():
+                if sid in s.schemas and s.schemas[sid] != schema:
+                    note(0, 0, "records", f"schema {sid} differs from its copy in the summary")
+            for cid, channel in self._summary_channels.items():
+                if cid in s.channels and s.channels[cid] != channel:
+                    note(0, 0, "records", f"channel {cid} differs from its copy in the summary")
+
+    def _chunk_from_summary(self, offset: int) -> bool:
+        """Take the chunk at ``offset`` (named by the summary) if it checks."""
+        head = self._read(offset, 9)
+        if len(head) < 9 or not self._summary_crc_checked:
+            return False
+        op, length = RECORD_HEAD.unpack_from(head)
+        end = offset + 9 + length
+        if op != Opcode.CHUNK or end > self.size:
+            return False
+        before = len(self.s.damage)
+        try:
+            kept = self._record(op, offset, end, length, None, deep=True)
+        except RecordError:
+            return False
+        if not isinstance(kept, ChunkEntry):
+            del self.s.damage[before:]
+            return False
+        index = self._index_after(end)
+        if index is not None:
+            kept.index_offset = end
+            kept.index_bytes = sum(15 + 16 * e.shape[0] for e in index.values())
+        return True
+
     def _record(
         self,
         op: int,
@@ -498,7 +623,7 @@ class _Surveyor:
             try:
                 rel = header.data_offset - p
                 data = decompress_chunk(header, memoryview(buf)[rel : rel + header.data_bytes])
-                records = chunk_records(data)
+                records = chunk_records(data, self._index_after(end))
             except RecordError as exc:
                 damage = Damage(self.path, p, end, "chunk", f"chunk at byte {p}: {exc}")
                 s.damage.append(damage)
@@ -509,9 +634,32 @@ class _Surveyor:
                 s.channels.setdefault(channel.id, channel)
             entry.counts = {cid: len(sl) for cid, sl in records.messages.items()}
             entry.channel_ids = frozenset(entry.counts)
+            if not records.index_agreed:
+                s.damage.append(
+                    Damage(
+                        self.path,
+                        end,
+                        end,
+                        "index",
+                        f"message index of the chunk at byte {p} disagrees with it (rebuilt)",
+                        {},
+                    )
+                )
             entry.verified = True
             if records.message_count:
                 entry.start_ns, entry.end_ns = records.time_range()
+                if (entry.start_ns, entry.end_ns) != (header.start_ns, header.end_ns):
+                    s.damage.append(
+                        Damage(
+                            self.path,
+                            p,
+                            p,
+                            "index",
+                            f"time range in the header of the chunk at byte {p} disagrees with "
+                            "its messages (rebuilt)",
+                            {},
+                        )
+                    )
             s.chunks.append(entry)
             return entry
         if op == Opcode.MESSAGE_INDEX:
@@ -521,19 +669,7 @@ class _Surveyor:
                 if previous.index_bytes == 0:
                     previous.index_offset = p
                 previous.index_bytes = end - previous.index_offset
-                for cid, e in index.items():
-                    if previous.counts is not None and previous.counts.get(cid, 0) != e.shape[0]:
-                        s.damage.append(
-                            Damage(
-                                self.path,
-                                p,
-                                end,
-                                "index",
-                                f"message index at byte {p} disagrees with its chunk (rebuilt)",
-                                {},
-                            )
-                        )
-            elif isinstance(previous, Damage) and previous.kind in ("chunk", "records"):
+            elif isinstance(previous, Damage) and previous.kind == "chunk":
                 lost = previous.lost_channels or {}
                 for cid, e in index.items():
                     lost[cid] = lost.get(cid, 0) + int(e.shape[0])
@@ -548,8 +684,10 @@ class _Surveyor:
         elif op == Opcode.MESSAGE:
             if length < MESSAGE_HEAD - 9:
                 raise RecordError(f"message record of {length} bytes")
-            (cid,) = struct.unpack_from("<H", self._read(p + 9, 2))
+            cid, _, log = struct.unpack_from("<HIQ", self._read(p + 9, 14))
             s.loose_counts[cid] = s.loose_counts.get(cid, 0) + 1
+            lo, hi = s.loose_time_ns or (log, log)
+            s.loose_time_ns = (min(lo, log), max(hi, log))
             if s.loose and s.loose[-1][1] == p:
                 s.loose[-1] = (s.loose[-1][0], end)
             else:
@@ -574,6 +712,21 @@ class _Surveyor:
         elif op == Opcode.FOOTER and length != 20:
             raise RecordError("footer record is not 20 bytes")
         return None
+
+    def _index_after(self, at: int) -> dict[int, npt.NDArray[np.uint64]] | None:
+        """The Message Index records right after a chunk, as a shortcut for parsing it."""
+        window = self._read(at, 1 << 16)
+        p, out = 0, {}
+        while len(window) - p >= 15 and window[p] == Opcode.MESSAGE_INDEX:
+            (length,) = struct.unpack_from("<Q", window, p + 1)
+            if p + 9 + length > len(window):
+                break
+            try:
+                out.update(parse_message_indexes(window, p, 9 + length))
+            except RecordError:
+                return None
+            p += 9 + length
+        return out or None
 
     # --- damage and resynchronisation -------------------------------------------------------
 
@@ -600,13 +753,17 @@ class _Surveyor:
         return q
 
     def _framing_holds(self, end: int) -> bool:
-        """Whether the record after a damaged one starts where its length says."""
-        return end == self.size or self._valid_at(end, depth=0, framing=True)
+        """Whether the record after a damaged one starts where the damaged one's length says.
+
+        One record that checks is enough here: the offset comes from a length field, not
+        from a search (loose messages that follow are refused in a chunked file anyway).
+        """
+        return self._check_one(end)[0] in ("strong", "firm", "weak")
 
     def _resync(self, start: int) -> int | None:
-        """The first offset at or after ``start`` where a record validates on its own."""
+        """The first offset at or after ``start`` where a record validates (see the module)."""
         for q in self._candidates(start):
-            if self._valid_at(q, depth=0, framing=False):
+            if self._valid_at(q, depth=0):
                 return q
         return None
 
@@ -620,54 +777,78 @@ class _Surveyor:
                 yield at + h
             at = stop
 
-    def _valid_at(self, q: int, depth: int, *, framing: bool) -> bool:
-        """Whether a record that checks on its own starts at ``q``.
+    def _valid_at(self, q: int, depth: int) -> bool:
+        """Whether a chain of records that check starts at ``q``.
 
-        Resynchronising, only the records of ``_RESYNC_OPS`` count; checking the framing
-        after a damaged record, Schema and Channel records that parse exactly count too.
+        A Chunk whose header fields agree with its length, a Footer closing the file, an
+        Attachment whose CRC checks, or the end of the file ends a chain (``strong``).
+        Schema, Channel, Metadata and Message Index records whose fields fill them exactly
+        (``firm``) count when followed by anything but a Message record; Data End and
+        summary records (``weak``) when followed by a strong record, or by another record
+        that checks and then damage. A Message record never belongs to a chain: inside an
+        uncompressed chunk, Schema, Channel and Message records follow each other, so a
+        chain found there meets a Message and fails (and a walk that strays into a chunk
+        meets Message records outside chunks, which a chunked file never holds: damage).
         """
-        if q == self.size:
+        kind, end = self._check_one(q)
+        if kind == "strong":
             return True
+        if kind not in ("firm", "weak") or depth >= _MAX_CHAIN:
+            return False
+        after, _ = self._check_one(end)
+        if after == "strong":
+            return True
+        if after in ("firm", "weak"):
+            return self._valid_at(end, depth + 1)
+        # Damage follows. A record whose fields fill it exactly (a schema, a channel, a
+        # metadata or message index record) frames on its own; a data end or summary
+        # record only after another record that checks.
+        return after == "bad" and (kind == "firm" or depth >= 1)
+
+    def _check_one(self, q: int) -> tuple[str, int]:
+        """``strong``, ``firm``, ``weak``, ``message`` or ``bad`` at ``q``, and the record's end."""
+        if q == self.size:
+            return "strong", q
         head = self._read(q, 128)
         if len(head) < 9:
-            return False
+            return "bad", q
         op, length = RECORD_HEAD.unpack_from(head)
         end = q + 9 + length
-        allowed = op in _RESYNC_OPS or (framing and op in (Opcode.SCHEMA, Opcode.CHANNEL))
-        if not allowed or end > self.size or length > _max_length(op):
-            return False
+        if op == Opcode.MESSAGE:
+            return "message", end
+        if op not in _CHAIN_OPS or end > self.size or length > _max_length(op):
+            return "bad", q
         try:
             if op == Opcode.CHUNK:
-                header = parse_chunk_header(head, 0, q)
-                buf = self._read(q, end - q)
-                rel = header.data_offset - q
-                data = decompress_chunk(header, memoryview(buf)[rel : rel + header.data_bytes])
-                chunk_records(data)
-                return True
+                # Its fields agree with its length (chunks never nest, so none is found
+                # inside another); whether its records check is the walk's business.
+                return ("strong" if chunk_framed(head, 0) else "bad"), end
             if op == Opcode.FOOTER:
-                return length == 20 and end + len(MAGIC) == self.size
+                ok = length == 20 and end + len(MAGIC) == self.size
+                return ("strong" if ok else "bad"), end
+            if op == Opcode.ATTACHMENT:
+                _check_attachment(self._read(q + 9, length))
+                return "strong", end
             if op == Opcode.DATA_END and length != 4:
-                return False
+                return "bad", q
             if op == Opcode.MESSAGE_INDEX:
                 if len(head) < 15 or struct.unpack_from("<I", head, 11)[0] + 6 != length:
-                    return False
+                    return "bad", q
                 parse_message_indexes(self._read(q, end - q), 0, end - q)
             elif op == Opcode.METADATA:
                 if struct.unpack_from("<I", head, 9)[0] > length:
-                    return False
+                    return "bad", q
                 body = self._read(q, end - q)
                 _, r = _string(body, 9, end - q)
                 parse_string_map(body, r, end - q)
-            elif op == Opcode.ATTACHMENT:
-                _check_attachment(self._read(q + 9, length))
             elif op == Opcode.SCHEMA:
                 parse_schema(self._read(q + 9, length), 0, length)
             elif op == Opcode.CHANNEL:
                 parse_channel(self._read(q + 9, length), 0, length)
         except (RecordError, struct.error):
-            return False
-        # Records without a CRC count only when another valid record follows them.
-        return depth < 4 and self._valid_at(end, depth + 1, framing=framing)
+            return "bad", q
+        firm = (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.METADATA, Opcode.MESSAGE_INDEX)
+        return ("firm" if op in firm else "weak"), end
 
 
 def _max_length(op: int) -> int:

@@ -102,7 +102,7 @@ class McapStreamWriter:
             raise BagError(msg) from None
         self._chunk_size = chunk_size_bytes
         self._pos = 0
-        self._schemas: list[Schema] = []
+        self._schemas: dict[int, Schema] = {}
         self._channels: dict[int, Channel] = {}
         self._sequence: dict[int, int] = {}
         self._chunk_indexes: list[ChunkIndex] = []
@@ -123,21 +123,41 @@ class McapStreamWriter:
         """Messages accepted so far (flushed or pending)."""
         return sum(self.channel_message_counts.values())
 
-    def add_schema(self, name: str, encoding: str, data: bytes) -> int:
-        """Register a schema and write it at once; returns its id."""
+    def add_schema(
+        self, name: str, encoding: str, data: bytes, *, schema_id: int | None = None
+    ) -> int:
+        """Register a schema and write it at once; returns its id.
+
+        ``schema_id`` keeps a given id (repair copies chunks that refer to it); by default
+        the next free one.
+        """
         self._check_open()
-        schema = Schema(id=len(self._schemas) + 1, data=data, encoding=encoding, name=name)
-        self._schemas.append(schema)
+        sid = max(self._schemas, default=0) + 1 if schema_id is None else schema_id
+        if sid in self._schemas or not 0 < sid < 2**16:
+            msg = f"{self.path}: schema id {sid} taken or out of range"
+            raise BagError(msg)
+        schema = Schema(id=sid, data=data, encoding=encoding, name=name)
+        self._schemas[sid] = schema
         self._write_record(schema)
         return schema.id
 
     def add_channel(
-        self, topic: str, message_encoding: str, schema_id: int, metadata: Mapping[str, str]
+        self,
+        topic: str,
+        message_encoding: str,
+        schema_id: int,
+        metadata: Mapping[str, str],
+        *,
+        channel_id: int | None = None,
     ) -> int:
-        """Register a channel and write it at once; returns its id."""
+        """Register a channel and write it at once; returns its id (``channel_id`` kept)."""
         self._check_open()
+        cid = max(self._channels, default=0) + 1 if channel_id is None else channel_id
+        if cid in self._channels or not 0 <= cid < 2**16:
+            msg = f"{self.path}: channel id {cid} taken or out of range"
+            raise BagError(msg)
         channel = Channel(
-            id=len(self._channels) + 1,
+            id=cid,
             topic=topic,
             message_encoding=message_encoding,
             metadata=dict(metadata),
@@ -303,6 +323,75 @@ class McapStreamWriter:
         )
         self.flushed_message_count += pend.count
 
+    def add_chunk(
+        self,
+        *,
+        start_ns: int,
+        end_ns: int,
+        compression: str,
+        stored: bytes | memoryview,
+        uncompressed_size: int,
+        uncompressed_crc: int,
+        index: Mapping[int, npt.NDArray[np.uint64]],
+    ) -> None:
+        """Write an already built chunk as it is (repair copies intact chunks byte for byte).
+
+        Args:
+            start_ns, end_ns: Log time range of its messages.
+            compression: ``""``, ``zstd`` or ``lz4``.
+            stored: The chunk's records as stored (compressed or not).
+            uncompressed_size, uncompressed_crc: Of the records uncompressed (CRC 0: none).
+            index: Per registered channel, ``(N, 2)`` of (log time, offset in the records).
+        """
+        self._check_open()
+        for cid in index:
+            self._check_channel(cid)
+        self.flush()
+        comp = compression.encode()
+        head = struct.pack(
+            "<BQQQQII",
+            Opcode.CHUNK,
+            8 + 8 + 8 + 4 + 4 + len(comp) + 8 + len(stored),
+            start_ns,
+            end_ns,
+            uncompressed_size,
+            uncompressed_crc,
+            len(comp),
+        )
+        chunk_start = self._pos
+        self._write(head + comp + struct.pack("<Q", len(stored)))
+        self._write(stored)
+        chunk_end = self._pos
+        offsets: dict[int, int] = {}
+        count = 0
+        for cid in sorted(index):
+            entries = np.asarray(index[cid], dtype=np.uint64).reshape(-1, 2)
+            if entries.shape[0] == 0:
+                continue
+            if np.any(np.diff(entries[:, 0].astype(np.int64)) < 0):
+                entries = entries[np.argsort(entries[:, 0], kind="stable")]
+            offsets[cid] = self._pos
+            body = np.ascontiguousarray(entries, dtype="<u8").tobytes()
+            self._write(INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 6 + len(body), cid, len(body)) + body)
+            n = entries.shape[0]
+            self._count(cid, n, int(entries[:, 0].min()), int(entries[:, 0].max()))
+            count += n
+        self._file.flush()
+        self._chunk_indexes.append(
+            ChunkIndex(
+                message_start_time=start_ns,
+                message_end_time=end_ns,
+                chunk_start_offset=chunk_start,
+                chunk_length=chunk_end - chunk_start,
+                message_index_offsets=offsets,
+                message_index_length=self._pos - chunk_end,
+                compression=compression,
+                compressed_size=len(stored),
+                uncompressed_size=uncompressed_size,
+            )
+        )
+        self.flushed_message_count += count
+
     def finish(self) -> None:
         """Flush, write the summary and footer, close the file. Safe to call twice."""
         if self._finished:
@@ -324,7 +413,7 @@ class McapStreamWriter:
             schema_count=len(self._schemas),
         )
         for opcode, records in (
-            (Opcode.SCHEMA, self._schemas),
+            (Opcode.SCHEMA, list(self._schemas.values())),
             (Opcode.CHANNEL, list(self._channels.values())),
             (Opcode.STATISTICS, [stats]),
             (Opcode.CHUNK_INDEX, self._chunk_indexes),

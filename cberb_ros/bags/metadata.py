@@ -144,7 +144,11 @@ def parse_qos(value: Any) -> tuple[QosProfile, ...]:
             raise BagError(msg) from None
     if not isinstance(value, list):
         return ()
-    return tuple(QosProfile.from_dict(x) for x in value if isinstance(x, Mapping))
+    try:
+        return tuple(QosProfile.from_dict(x) for x in value if isinstance(x, Mapping))
+    except (TypeError, ValueError) as exc:  # a number field holding text, say
+        msg = f"offered_qos_profiles is malformed: {exc}"
+        raise BagError(msg) from None
 
 
 @dataclass(frozen=True)
@@ -157,6 +161,21 @@ class TopicRecord:
     type_description_hash: str = ""
     serialization_format: str = "cdr"
     message_count: int = 0
+    # The profiles as a file's channel metadata spells them (YAML), written out as they are:
+    # rosbag2 readers match channels to topics by the literal values (an infinite duration
+    # is spelt differently by different distributions).
+    qos_yaml: str = ""
+
+    def qos_for_yaml(self) -> list[Any]:
+        """The ``offered_qos_profiles`` list of metadata.yaml."""
+        if self.qos_yaml:
+            try:
+                raw = yaml.load(self.qos_yaml, Loader=_Loader)
+            except yaml.YAMLError:
+                raw = None
+            if isinstance(raw, list):
+                return raw
+        return [q.to_dict() for q in self.offered_qos_profiles]
 
 
 @dataclass(frozen=True)
@@ -191,7 +210,7 @@ class BagMetadata:
                         "name": t.name,
                         "type": t.msgtype,
                         "serialization_format": t.serialization_format,
-                        "offered_qos_profiles": [q.to_dict() for q in t.offered_qos_profiles],
+                        "offered_qos_profiles": t.qos_for_yaml(),
                         "type_description_hash": t.type_description_hash,
                     },
                     "message_count": t.message_count,
@@ -244,24 +263,47 @@ def load_metadata_dict(path: Path) -> dict[str, Any]:
     if not isinstance(info, dict):
         msg = f"{path}: no 'rosbag2_bagfile_information' mapping; not rosbag2 metadata"
         raise BagError(msg)
+    # The fields readers rely on must have their types; anything else is a damaged file.
+    for key, kinds in (
+        ("storage_identifier", (str,)),
+        ("relative_file_paths", (list,)),
+        ("topics_with_message_count", (list,)),
+        ("custom_data", (dict, type(None))),
+        ("compression_mode", (str, type(None))),
+    ):
+        if key in info and not isinstance(info[key], kinds):
+            msg = f"{path}: cannot read bag metadata: {key} is a {type(info[key]).__name__}"
+            raise BagError(msg)
+    if not all(isinstance(n, str) for n in info.get("relative_file_paths") or []):
+        msg = f"{path}: cannot read bag metadata: relative_file_paths holds a non-string"
+        raise BagError(msg)
     return info
 
 
 def topics_from_dict(info: Mapping[str, Any]) -> tuple[TopicRecord, ...]:
     """TopicRecords of a ``rosbag2_bagfile_information`` mapping (malformed entries skipped)."""
     out: list[TopicRecord] = []
-    for entry in info.get("topics_with_message_count") or []:
+    entries = info.get("topics_with_message_count")
+    for entry in entries if isinstance(entries, list) else []:
         meta = entry.get("topic_metadata") if isinstance(entry, Mapping) else None
         if not isinstance(meta, Mapping) or "name" not in meta or "type" not in meta:
             continue
+        try:
+            qos = parse_qos(meta.get("offered_qos_profiles", []))
+        except (BagError, TypeError, ValueError):
+            qos = ()
+        try:
+            count = int(entry.get("message_count", 0))
+        except (TypeError, ValueError):
+            count = 0
         out.append(
             TopicRecord(
                 name=str(meta["name"]),
                 msgtype=str(meta["type"]),
-                offered_qos_profiles=parse_qos(meta.get("offered_qos_profiles", [])),
+                offered_qos_profiles=qos,
                 type_description_hash=str(meta.get("type_description_hash", "")),
                 serialization_format=str(meta.get("serialization_format", "cdr")),
-                message_count=int(entry.get("message_count", 0)),
+                message_count=count,
             )
         )
     return tuple(out)

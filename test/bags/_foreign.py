@@ -60,7 +60,12 @@ def write_rosbags(
 
 
 def write_ros2_mcap(
-    path: Path, messages: Messages, custom: Mapping[str, str], *, compression: str
+    path: Path,
+    messages: Messages,
+    custom: Mapping[str, str],
+    *,
+    compression: str,
+    chunk_size: int = ROSBAG2_CHUNK_BYTES,
 ) -> Path:
     """A bag as ``ros2 bag record`` writes it, through ``mcap``'s own writer (zstd or lz4)."""
     store = typestore()
@@ -71,7 +76,7 @@ def write_ros2_mcap(
     with mcap_path.open("wb") as f:
         writer = McapWriter(
             f,
-            chunk_size=ROSBAG2_CHUNK_BYTES,
+            chunk_size=chunk_size,
             compression=CompressionType.ZSTD if compression == "zstd" else CompressionType.LZ4,
         )
         writer.start(profile="ros2", library="rosbag2 (test double)")

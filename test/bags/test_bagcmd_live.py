@@ -221,3 +221,113 @@ def test_play_into_a_live_rate_estimator(tmp_path: Path) -> None:
     result = json.loads(out)
     assert result["stopped_by"] == "SIGINT" and result["parameters_declared"]
     assert result["published"]["/modal_frequencies"] >= 100
+
+
+SOURCE_TOPICS = [
+    "/modal_frequencies",
+    "/imu/data_raw",
+    "/rate_estimate",
+    "/diagnostics",
+    "/parameter_events",
+]
+
+
+def _derived(bag: Path, target: Path, drop: set[str]) -> Path:
+    """The recorder's messages again, without ``drop`` and without the operating point."""
+    from cberb_ros.bags import BagWriter
+
+    with BagReader(bag) as reader:
+        raw = reader.read_messages([t for t in reader.topics if t not in drop])
+        infos = dict(reader.topics)
+    with BagWriter(target) as out:
+        for topic, r in raw.items():
+            out.add_topic(topic, r.msgtype, qos=infos[topic].offered_qos_profiles)
+            out.write_many(topic, r.log_time_ns, r.payloads)
+    return target
+
+
+def test_recording_replays_with_its_operating_point_from_each_source(tmp_path: Path) -> None:
+    """A `cberb record` bag of a live gyro_sim at 7 V sense: custom_data, its diagnostics,
+    its parameter events and the flags each give the operating point.
+
+    gyro_sim's own declaration events are published before DDS discovery has matched a
+    recorder started earlier, so a probe publishes the same declaration for ``/gyro_sim``
+    (the values gyro_sim is started with) before gyro_sim starts, as a recorder that won
+    that race would have recorded them.
+    """
+    from rcl_interfaces.msg import Parameter, ParameterEvent, ParameterValue
+
+    from cberb_ros.bags.replay_source import OperatingPointFlags
+    from cberb_ros.sensor.settings import GYRO_SIM, defaults
+
+    domain = _domain(2)
+    bag = tmp_path / "rec"
+    rec = Proc(
+        [_script("cberb"), "record", str(bag), "--topics", *SOURCE_TOPICS, "--json"],
+        domain,
+        tmp_path / "rec.log",
+    )
+    values = defaults(GYRO_SIM) | {
+        "profile": "sine",
+        "profile_amplitude": 2.0,
+        "profile_period": 1.0,
+        "publish_rate": 200.0,
+        "seed": 11,
+        "vdc_sense": 7.0,
+    }
+
+    def as_value(v: Any) -> ParameterValue:
+        if isinstance(v, bool):
+            return ParameterValue(type=1, bool_value=v)
+        if isinstance(v, int):
+            return ParameterValue(type=2, integer_value=v)
+        if isinstance(v, float):
+            return ParameterValue(type=3, double_value=v)
+        return ParameterValue(type=4, string_value=str(v))
+
+    event = ParameterEvent(
+        node="/gyro_sim",
+        new_parameters=[Parameter(name=k, value=as_value(v)) for k, v in values.items()],
+    )
+    ctx, node, ex = _probe(domain)
+    nodes: list[Proc] = []
+    try:
+        pub = node.create_publisher(ParameterEvent, "/parameter_events", 10)
+        deadline = time.monotonic() + DEADLINE_S
+        while time.monotonic() < deadline:
+            pub.publish(event)
+            ex.spin_once(timeout_sec=0.2)
+            prog = rec.progress()
+            if prog is not None and prog[0] >= 3:
+                break
+        assert rec.progress() and rec.progress()[0] >= 3, rec.lines[-5:]
+        args = [*GYRO_ARGS, "-p", "vdc_sense:=7.0"]
+        nodes.append(Proc([_script("gyro_sim"), "--ros-args", *args], domain, tmp_path / "g.log"))
+        nodes.append(Proc([_script("rate_estimator")], domain, tmp_path / "e.log"))
+        rec.wait_for(_recorded_enough(rec, 800), "5 topics and 800 messages recorded")
+        code, _ = rec.stop(signal.SIGINT)
+        assert code == 0, rec.lines[-5:]
+    finally:
+        for p in nodes:
+            p.stop()
+        ex.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        ctx.try_shutdown()
+
+    cases = {
+        "custom_data": (bag, None),
+        "diagnostics": (_derived(bag, tmp_path / "diag", set()), None),
+        "parameter_events": (_derived(bag, tmp_path / "events", {"/diagnostics"}), None),
+        "flags": (
+            _derived(bag, tmp_path / "bare", {"/diagnostics", "/parameter_events"}),
+            OperatingPointFlags(vdc_sense=7.0),
+        ),
+    }
+    for expected, (path, flags) in cases.items():
+        result = replay_bag(path, flags=flags)
+        assert result.operating_point_from == expected, path
+        assert result.config.vdc_sense == 7.0 and result.config.mode_match
+        agree = result.metrics["offline_vs_online"]
+        for topic in ("/rate_estimate", "/imu/data_raw"):
+            assert agree[topic]["matched"] > 100, (expected, topic, agree[topic])
+            assert agree[topic]["max_abs_diff_rad_s"] == 0.0, (expected, topic, agree[topic])

@@ -1,0 +1,371 @@
+"""The IEEE Std 952 noise terms of a gyro's rate from its overlapping Allan deviation (ROS-free).
+
+* :func:`overlapping_adev`: the overlapping Allan deviation at octave-spaced averaging times
+  tau = m tau0 (m = 1, 2, 4, ...), as ``allantools.oadev(..., data_type="freq",
+  taus="octave")`` computes it (the tests hold the two against each other), in slices so
+  that hours of 1 kHz samples need one array of their size. :class:`AllanAccumulator`
+  collects a rate stream block by block for it.
+* :func:`fit_ieee952`: the three terms IEEE Std 952-1997 (Annex C) reads off the curve.
+  Only points with at least ``MIN_CLUSTERS`` independent clusters (record length / tau)
+  are used; each point's local slope is the mean of the slopes of its two neighbouring
+  segments (log-log, one segment at the ends).
+
+  - Angle random walk N: sigma = N / sqrt(tau). A line of slope -1/2 is fitted (in log
+    space, slope fixed) through the points whose local slope lies within ``SLOPE_TOL``
+    of -1/2, and read at tau = 1 s. Units rad/s/sqrt(Hz); deg/sqrt(h) = N * 180/pi * 60.
+  - Bias instability B: the flat floor of the curve, sigma_min = sqrt(2 ln 2 / pi) B =
+    0.664 B for a 1/f rate noise, so B = sigma_min / 0.664. The minimum counts as a floor
+    only where the curve has flattened: the segment arriving at it has a slope of at
+    least -1/2 + ``FLOOR_RISE`` (a minimum that the -1/2 line still runs into is the end
+    of the record, not a floor).
+  - Rate random walk K: sigma = K sqrt(tau / 3). A line of slope +1/2 is fitted through
+    the points whose local slope lies within ``SLOPE_TOL`` of +1/2, and read at tau = 3 s.
+    Units rad/s/sqrt(s), which is rad/s^2/sqrt(Hz), Kalibr's ``gyroscope_random_walk``.
+
+  A term is None when the data shows no such region (a record too short for the floor
+  or the random walk to appear among the reliable points, or a noise that has none).
+* :func:`grade`: the grade of Yazdi, Najafi and Ayazi, "Micromachined inertial sensors",
+  Proc. IEEE 86(8), 1998, Table 1, from the angle random walk and the bias instability
+  (the table's "bias drift"). One table, here, for the Allan report and the noise budget.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+__all__ = [
+    "BIAS_INSTABILITY_FACTOR",
+    "FLOOR_RISE",
+    "GRADES",
+    "GRADE_ORDER",
+    "MIN_CLUSTERS",
+    "SLOPE_TOL",
+    "AllanAccumulator",
+    "AllanCurve",
+    "NoiseFit",
+    "arw_deg_per_sqrt_h",
+    "arw_rad_s_per_sqrt_hz",
+    "bias_deg_per_h",
+    "bias_rad_s",
+    "fit_ieee952",
+    "grade",
+    "grade_of_arw",
+    "grade_of_bias_instability",
+    "overlapping_adev",
+]
+
+FloatArray = npt.NDArray[np.float64]
+
+RAD_TO_DEG = 180.0 / math.pi
+# sigma of the flat floor of a 1/f rate noise over its bias instability B (IEEE Std 952).
+BIAS_INSTABILITY_FACTOR = math.sqrt(2.0 * math.log(2.0) / math.pi)  # 0.6643
+# A point is used in the fit when the record holds this many independent clusters of it.
+MIN_CLUSTERS = 16
+# How close a local slope must be to -1/2 (or +1/2) to count as that region.
+SLOPE_TOL = 0.15
+# How far above -1/2 the slope arriving at the minimum must be for it to be a floor.
+FLOOR_RISE = 0.25
+# Phase samples per slice of the Allan sums (bounds the temporaries).
+_SLICE = 1 << 20
+
+
+# --- units --------------------------------------------------------------------------------
+
+
+def arw_deg_per_sqrt_h(n_rad_s_per_sqrt_hz: float) -> float:
+    """Angle random walk in deg/sqrt(h) from rad/s/sqrt(Hz) (= rad/sqrt(s))."""
+    return n_rad_s_per_sqrt_hz * RAD_TO_DEG * 60.0
+
+
+def arw_rad_s_per_sqrt_hz(n_deg_per_sqrt_h: float) -> float:
+    """Angle random walk in rad/s/sqrt(Hz) from deg/sqrt(h)."""
+    return n_deg_per_sqrt_h / (RAD_TO_DEG * 60.0)
+
+
+def bias_deg_per_h(b_rad_s: float) -> float:
+    """A rate (bias instability, drift) in deg/h from rad/s."""
+    return b_rad_s * RAD_TO_DEG * 3600.0
+
+
+def bias_rad_s(b_deg_per_h: float) -> float:
+    """A rate in rad/s from deg/h."""
+    return b_deg_per_h / (RAD_TO_DEG * 3600.0)
+
+
+# --- grades ---------------------------------------------------------------------------------
+
+GRADE_ORDER = ("rate", "tactical", "navigation")
+"""Worst to best."""
+
+GRADES: Mapping[str, Mapping[str, tuple[float, float]]] = {
+    # grade: quantity -> (lower, upper) bound of Yazdi et al., Table 1 (inf: open).
+    "rate": {"arw_deg_per_sqrt_h": (0.5, math.inf), "bias_deg_per_h": (10.0, 1000.0)},
+    "tactical": {"arw_deg_per_sqrt_h": (0.05, 0.5), "bias_deg_per_h": (0.1, 10.0)},
+    "navigation": {"arw_deg_per_sqrt_h": (0.0, 0.001), "bias_deg_per_h": (0.0, 0.01)},
+}
+"""Yazdi, Najafi and Ayazi, Proc. IEEE 86(8), 1998, Table 1 (navigation = their "inertial")."""
+
+
+def _grade_of(value: float, quantity: str) -> str:
+    """The best grade whose upper bound ``value`` meets.
+
+    Navigation needs a value below its bound; tactical one at or below its upper bound
+    (values between the tactical and navigation ranges, which the table leaves open, are
+    tactical); anything above is rate grade, also beyond the rate range (rate or worse).
+    """
+    if not math.isfinite(value) or value < 0:
+        msg = f"{quantity}={value!r}; allowed: a finite value >= 0"
+        raise ValueError(msg)
+    if value < GRADES["navigation"][quantity][1]:
+        return "navigation"
+    if value <= GRADES["tactical"][quantity][1]:
+        return "tactical"
+    return "rate"
+
+
+def grade_of_arw(arw_deg_per_sqrt_h: float) -> str:
+    """The grade the angle random walk alone meets (see :func:`grade`)."""
+    return _grade_of(arw_deg_per_sqrt_h, "arw_deg_per_sqrt_h")
+
+
+def grade_of_bias_instability(bias_instability_deg_per_h: float) -> str:
+    """The grade the bias instability alone meets (see :func:`grade`)."""
+    return _grade_of(bias_instability_deg_per_h, "bias_deg_per_h")
+
+
+def grade(arw_deg_per_sqrt_h: float | None, bias_instability_deg_per_h: float | None) -> str:
+    """The grade of a gyro: the worse of what its ARW and its bias instability each meet.
+
+    Either may be None (not measured); the grade then follows the other.
+
+    Raises:
+        ValueError: Both are None, or a value is negative or not finite.
+    """
+    grades = []
+    if arw_deg_per_sqrt_h is not None:
+        grades.append(grade_of_arw(arw_deg_per_sqrt_h))
+    if bias_instability_deg_per_h is not None:
+        grades.append(grade_of_bias_instability(bias_instability_deg_per_h))
+    if not grades:
+        msg = "grade needs the angle random walk, the bias instability or both"
+        raise ValueError(msg)
+    return min(grades, key=GRADE_ORDER.index)
+
+
+# --- the Allan deviation ------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class AllanCurve:
+    """Overlapping Allan deviation at octave taus.
+
+    ``count`` is the number of overlapping clusters of each point (N + 1 - 2m, as
+    allantools reports it); ``reliable`` marks the points the fit uses.
+    """
+
+    tau_s: FloatArray
+    adev: FloatArray
+    count: npt.NDArray[np.int64]
+    samples: int
+    rate_hz: float
+
+    @property
+    def reliable(self) -> npt.NDArray[np.bool_]:
+        """Points with at least ``MIN_CLUSTERS`` independent clusters."""
+        m = np.rint(self.tau_s * self.rate_hz)
+        return np.asarray((self.samples / np.maximum(m, 1)) >= MIN_CLUSTERS) & (self.adev > 0)
+
+
+def _octave_m(n_phase: int) -> npt.NDArray[np.int64]:
+    """allantools' octave averaging factors for ``n_phase`` phase points (N + 1)."""
+    maxn = int(np.floor(np.log2(n_phase)))
+    m = np.unique(np.round(np.logspace(0, maxn, maxn + 1, base=2.0)).astype(np.int64))
+    return m[(m > 0) & (m < n_phase)]
+
+
+def overlapping_adev(rate: npt.ArrayLike, rate_hz: float) -> AllanCurve:
+    """Overlapping Allan deviation of a rate sampled at ``rate_hz`` (octave taus).
+
+    Raises:
+        ValueError: Fewer than 3 finite samples, or a rate that is not positive.
+    """
+    y = np.array(rate, dtype=np.float64)  # a copy: the phase is built in it
+    y = y[np.isfinite(y)]
+    return _adev_in_place(y, rate_hz)
+
+
+def _adev_in_place(y: FloatArray, rate_hz: float) -> AllanCurve:
+    """The curve of ``y``, whose buffer is overwritten (one array of memory in all)."""
+    if not (math.isfinite(rate_hz) and rate_hz > 0):
+        msg = f"rate_hz={rate_hz!r}; allowed: a finite rate > 0"
+        raise ValueError(msg)
+    n = int(y.size)
+    if n < 3:
+        msg = f"{n} samples; the Allan deviation needs at least 3"
+        raise ValueError(msg)
+    tau0 = 1.0 / rate_hz
+    # Phase x_0 = 0, x_k = tau0 * sum of the first k rates, the mean removed first (as
+    # allantools does, for precision): built in the rate's own buffer plus one element.
+    mean = float(np.mean(y))
+    y -= mean
+    x = np.empty(n + 1, np.float64)
+    x[0] = 0.0
+    np.cumsum(y, out=x[1:])
+    del y
+    x *= tau0
+    ms = _octave_m(n + 1)
+    taus, devs, counts = [], [], []
+    for m in ms.tolist():
+        count = n + 1 - 2 * m
+        if count <= 1:
+            continue
+        total = 0.0
+        for a in range(0, count, _SLICE):
+            b = min(count, a + _SLICE)
+            d = x[a + 2 * m : b + 2 * m] - 2.0 * x[a + m : b + m] + x[a:b]
+            total += float(np.dot(d, d))
+        devs.append(math.sqrt(total / (2.0 * count)) / (m * tau0))
+        taus.append(m * tau0)
+        counts.append(count)
+    return AllanCurve(
+        tau_s=np.array(taus, np.float64),
+        adev=np.array(devs, np.float64),
+        count=np.array(counts, np.int64),
+        samples=n,
+        rate_hz=float(rate_hz),
+    )
+
+
+class AllanAccumulator:
+    """A rate stream collected block by block (finite values only), then its Allan curve.
+
+    Args:
+        capacity: Expected number of samples (the buffer grows beyond it when needed).
+    """
+
+    def __init__(self, capacity: int = 1 << 16) -> None:
+        self._data = np.empty(max(16, int(capacity)), np.float64)
+        self._n = 0
+
+    def __len__(self) -> int:
+        """Samples collected."""
+        return self._n
+
+    def add(self, values: npt.ArrayLike) -> None:
+        """Append the finite ones of ``values``."""
+        v = np.asarray(values, dtype=np.float64)
+        v = v[np.isfinite(v)]
+        need = self._n + v.size
+        if need > self._data.size:
+            grown = np.empty(max(need, int(self._data.size * 1.5)), np.float64)
+            grown[: self._n] = self._data[: self._n]
+            self._data = grown
+        self._data[self._n : need] = v
+        self._n = need
+
+    def curve(self, rate_hz: float) -> AllanCurve | None:
+        """The curve of what was collected (None below 8 samples); the buffer is used up."""
+        if self._n < 8:
+            return None
+        y, self._data, self._n = self._data[: self._n], np.empty(16), 0
+        return _adev_in_place(y, rate_hz)
+
+
+# --- the IEEE Std 952 fit -------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class NoiseFit:
+    """The IEEE Std 952 terms read off an Allan curve (None: not in the data)."""
+
+    arw_rad_s_per_sqrt_hz: float | None
+    bias_instability_rad_s: float | None
+    rate_random_walk_rad_s_per_sqrt_s: float | None
+    arw_tau_s: tuple[float, float] | None = None  # tau range of the -1/2 region used
+    floor_tau_s: float | None = None  # tau of the floor
+    rrw_tau_s: tuple[float, float] | None = None  # tau range of the +1/2 region used
+
+    @property
+    def arw_deg_per_sqrt_h(self) -> float | None:
+        """N in deg/sqrt(h)."""
+        n = self.arw_rad_s_per_sqrt_hz
+        return None if n is None else arw_deg_per_sqrt_h(n)
+
+    @property
+    def bias_instability_deg_per_h(self) -> float | None:
+        """B in deg/h."""
+        b = self.bias_instability_rad_s
+        return None if b is None else bias_deg_per_h(b)
+
+    @property
+    def grade(self) -> str | None:
+        """:func:`grade` of N and B (None when neither is in the data)."""
+        if self.arw_rad_s_per_sqrt_hz is None and self.bias_instability_rad_s is None:
+            return None
+        return grade(self.arw_deg_per_sqrt_h, self.bias_instability_deg_per_h)
+
+    def as_dict(self) -> dict[str, float | str | None]:
+        """The JSON keys of ``cberb allan`` (and of replay's ``allan`` object)."""
+        return {
+            "arw_rad_s_per_sqrt_hz": self.arw_rad_s_per_sqrt_hz,
+            "arw_deg_per_sqrt_h": self.arw_deg_per_sqrt_h,
+            "bias_instability_rad_s": self.bias_instability_rad_s,
+            "bias_instability_deg_per_h": self.bias_instability_deg_per_h,
+            "rate_random_walk_rad_s_per_sqrt_s": self.rate_random_walk_rad_s_per_sqrt_s,
+            "grade": self.grade,
+        }
+
+
+def _local_slopes(log_tau: FloatArray, log_dev: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Segment slopes (between neighbours) and each point's local slope (their mean)."""
+    seg = np.diff(log_dev) / np.diff(log_tau)
+    if seg.size == 0:
+        return seg, np.full(log_tau.size, np.nan)
+    left = np.concatenate([[seg[0]], seg])
+    right = np.concatenate([seg, [seg[-1]]])
+    return seg, 0.5 * (left + right)
+
+
+def fit_ieee952(curve: AllanCurve) -> NoiseFit:
+    """N, B and K of an Allan curve; see the module docstring for the rules."""
+    ok = curve.reliable
+    tau, dev = curve.tau_s[ok], curve.adev[ok]
+    if tau.size < 2:
+        return NoiseFit(None, None, None)
+    lt, ld = np.log(tau), np.log(dev)
+    seg, local = _local_slopes(lt, ld)
+
+    n_value, n_range = None, None
+    white = np.abs(local + 0.5) <= SLOPE_TOL
+    if white.any():
+        # log sigma = log N - (1/2) log tau: the line's value at tau = 1 s is N.
+        n_value = float(np.exp(np.mean(ld[white] + 0.5 * lt[white])))
+        n_range = (float(tau[white].min()), float(tau[white].max()))
+
+    k_value, k_range = None, None
+    walk = np.abs(local - 0.5) <= SLOPE_TOL
+    if walk.any():
+        # log sigma = log K + (1/2) log(tau / 3): the line's value at tau = 3 s is K.
+        k_value = float(np.exp(np.mean(ld[walk] - 0.5 * (lt[walk] - math.log(3.0)))))
+        k_range = (float(tau[walk].min()), float(tau[walk].max()))
+
+    b_value, b_tau = None, None
+    i = int(np.argmin(dev))
+    if i > 0 and seg[i - 1] >= -0.5 + FLOOR_RISE:
+        b_value = float(dev[i] / BIAS_INSTABILITY_FACTOR)
+        b_tau = float(tau[i])
+    return NoiseFit(n_value, b_value, k_value, n_range, b_tau, k_range)
+
+
+def curve_dict(curve: AllanCurve) -> dict[str, list[float] | list[int]]:
+    """``tau_s``, ``adev_rad_s`` and ``count`` of a curve, JSON-ready."""
+    return {
+        "tau_s": [float(t) for t in curve.tau_s],
+        "adev_rad_s": [float(a) for a in curve.adev],
+        "count": [int(c) for c in curve.count],
+    }
