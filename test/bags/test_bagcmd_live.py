@@ -77,7 +77,7 @@ def live_gyro(tmp_path_factory: pytest.TempPathFactory) -> Iterator[int]:
 def _recorded_enough(rec: Proc, messages: int) -> Callable[[], bool]:
     def pred() -> bool:
         prog = rec.progress()
-        return prog is not None and prog[2] >= 4 and prog[0] >= messages
+        return prog is not None and prog[2] >= 5 and prog[0] >= messages
 
     return pred
 
@@ -102,7 +102,7 @@ def _check_replay_and_resimulation(bag: Path) -> None:
 def test_record_then_ctrl_c_gives_a_clean_bag(live_gyro: int, tmp_path: Path) -> None:
     bag = tmp_path / "rec"
     rec = Proc([_script("cberb"), "record", str(bag), "--json"], live_gyro, tmp_path / "r.log")
-    rec.wait_for(_recorded_enough(rec, 400), "4 topics and 400 messages recorded")
+    rec.wait_for(_recorded_enough(rec, 400), "5 topics and 400 messages recorded")
     code, out = rec.stop(signal.SIGINT)
     assert code == 0, rec.lines[-5:]
     result = json.loads(out)
@@ -131,7 +131,7 @@ def test_record_then_ctrl_c_gives_a_clean_bag(live_gyro: int, tmp_path: Path) ->
 def test_sigkill_then_bag_repair_recovers_what_was_flushed(live_gyro: int, tmp_path: Path) -> None:
     bag = tmp_path / "killed"
     rec = Proc([_script("cberb"), "record", str(bag)], live_gyro, tmp_path / "k.log")
-    rec.wait_for(_recorded_enough(rec, 500), "4 topics and 500 messages recorded")
+    rec.wait_for(_recorded_enough(rec, 500), "5 topics and 500 messages recorded")
     written, flushed, report = kill_recording_and_repair(rec, bag)
     assert flushed == written, "the recorder flushes before it reports"
     assert report["was_damaged"]

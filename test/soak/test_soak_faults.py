@@ -178,9 +178,9 @@ def test_record_sigkill_at_1khz_then_repair_and_replay(tmp_path: Path) -> None:
 
         def recording_for(seconds: float) -> bool:
             p = rec.progress()
-            return p is not None and p[2] >= 4 and p[0] >= 3 * 1000 * seconds
+            return p is not None and p[2] >= 5 and p[0] >= 3 * 1000 * seconds
 
-        rec.wait_for(lambda: recording_for(1.0), "4 topics at 1 kHz recorded")
+        rec.wait_for(lambda: recording_for(1.0), "5 topics at 1 kHz recorded")
         rec.wait_for(lambda: recording_for(record_s), f"{record_s} s recorded", 4 * record_s)
         written, flushed, report = ru.kill_recording_and_repair(rec, bag)
     finally:
