@@ -351,7 +351,8 @@ def record(
                 elapsed = (time.time_ns() - first_ns) / NS_PER_S if first_ns else 0.0
                 line = (
                     f"cberb record: {writer.path}: written={writer.message_count} "
-                    f"flushed={writer.flushed_message_count} topics={len(node.counts)}/"
+                    f"flushed={writer.flushed_message_count} "
+                    f"topics={sum(1 for n in node.counts.values() if n)}/"
                     f"{len(node.wanted)} recording={elapsed:.1f}s"
                 )
                 out.write(("\r" + line + ("\n" if final else "")) if tty else line + "\n")

@@ -304,6 +304,16 @@ def test_recording_replays_with_its_operating_point_from_each_source(tmp_path: P
         args = [*GYRO_ARGS, "-p", "vdc_sense:=7.0"]
         nodes.append(Proc([_script("gyro_sim"), "--ros-args", *args], domain, tmp_path / "g.log"))
         nodes.append(Proc([_script("rate_estimator")], domain, tmp_path / "e.log"))
+        # The recorder counts a topic once subscribed: wait until rate_estimator really
+        # publishes (it starts and syncs after gyro_sim), then for enough of it.
+        from sensor_msgs.msg import Imu
+
+        seen: list[Any] = []
+        node.create_subscription(Imu, "/rate_estimate", seen.append, 100)
+        deadline = time.monotonic() + DEADLINE_S
+        while len(seen) < 300 and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.1)
+        assert len(seen) >= 300, f"rate_estimator published {len(seen)} estimates"
         rec.wait_for(_recorded_enough(rec, 800), "5 topics and 800 messages recorded")
         code, _ = rec.stop(signal.SIGINT)
         assert code == 0, rec.lines[-5:]
