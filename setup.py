@@ -67,6 +67,7 @@ setup(
             "ros-diagnostic-msgs",
             "ros-rcl-interfaces",
             "ros-rosgraph-msgs",
+            "ros-nav-msgs",
             "ros-ament-index-python",
         ],
         "test": [
@@ -80,6 +81,8 @@ setup(
             "colcon-ros",
             "colcon-package-selection",
             "psutil",
+            # The attitude filter of the robot-stack demo (Fusion AHRS).
+            "imufusion",
         ],
     },
     zip_safe=True,
