@@ -30,6 +30,8 @@ def _sample_bags() -> list[tuple[str, list[str]]]:
 data_files = [
     ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
     ("share/" + package_name, ["package.xml", "LICENSE", "CHANGELOG.rst"]),
+    # Parameter files for `--params-file` (config/gyro_sim.yaml: gyro_sim behind a simulator).
+    ("share/" + package_name + "/config", ["config/gyro_sim.yaml"]),
     *_sample_bags(),
 ]
 

@@ -23,12 +23,17 @@ __all__ = [
     "IMU_TEMPERATURE",
     "MODAL_FREQUENCIES",
     "NS_PER_S",
+    "ODOMETRY",
+    "RATE_INPUTS",
     "RATE_ESTIMATE",
     "RECORDED_TOPICS",
+    "SPIN_RATE_APPLIED",
     "SPIN_RATE_CMD",
     "TEMPERATURE",
     "TEMPERATURE_INPUT",
     "TOPIC_TYPES",
+    "TRUTH_IMU",
+    "TRUTH_ODOM",
     "UNMEASURED_VARIANCE",
     "VECTOR3_STAMPED",
     "ZERO_CELSIUS_K",
@@ -52,9 +57,15 @@ VECTOR3_STAMPED = "geometry_msgs/msg/Vector3Stamped"
 IMU = "sensor_msgs/msg/Imu"
 DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
 TEMPERATURE = "sensor_msgs/msg/Temperature"
+ODOMETRY = "nav_msgs/msg/Odometry"
 
 # --- topics (absolute names, as recorded from the root namespace) ---------------------------
 SPIN_RATE_CMD = "/spin_rate_cmd"
+# What gyro_sim applies, whatever drives it (the truth of a bag): the rate on the sensitive
+# axis after clamping to the device's range, same stamp as the sample.
+SPIN_RATE_APPLIED = "/spin_rate_applied"
+TRUTH_IMU = "/truth/imu"  # input=imu: an ideal IMU (a simulator's), angular velocity
+TRUTH_ODOM = "/truth/odom"  # input=odometry: twist.twist.angular, in the child frame
 MODAL_FREQUENCIES = "/modal_frequencies"
 IMU_DATA_RAW = "/imu/data_raw"
 RATE_ESTIMATE = "/rate_estimate"
@@ -63,9 +74,10 @@ IMU_TEMPERATURE = "/imu/temperature"  # gyro_sim's on-chip sensor, every sample
 TEMPERATURE_INPUT = "/temperature"  # the device temperature gyro_sim takes as input
 # The topics replay needs; RECORDED_TOPICS adds what a bag carries beyond them.
 GYRO_TOPICS = (SPIN_RATE_CMD, MODAL_FREQUENCIES, IMU_DATA_RAW, RATE_ESTIMATE, DIAGNOSTICS)
-RECORDED_TOPICS = (*GYRO_TOPICS, IMU_TEMPERATURE)
+RECORDED_TOPICS = (*GYRO_TOPICS, IMU_TEMPERATURE, SPIN_RATE_APPLIED)
 TOPIC_TYPES = {
     SPIN_RATE_CMD: VECTOR3_STAMPED,
+    SPIN_RATE_APPLIED: VECTOR3_STAMPED,
     MODAL_FREQUENCIES: VECTOR3_STAMPED,
     IMU_DATA_RAW: IMU,
     RATE_ESTIMATE: IMU,
@@ -73,6 +85,9 @@ TOPIC_TYPES = {
     IMU_TEMPERATURE: TEMPERATURE,
     TEMPERATURE_INPUT: TEMPERATURE,
 }
+
+# gyro_sim's `input` parameter: what drives the rate, and the (relative) topic it reads.
+RATE_INPUTS = {"command": SPIN_RATE_CMD[1:], "imu": TRUTH_IMU[1:], "odometry": TRUTH_ODOM[1:]}
 
 # --- diagnostics ------------------------------------------------------------------------------
 HARDWARE_ID = "cberb"

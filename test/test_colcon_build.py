@@ -178,3 +178,61 @@ def test_installed_cberb_help_runs(workspace: Workspace) -> None:
     # The physics, bag and demo subcommands are all part of the installed command.
     for sub in ("pull-in", "simulate", "replay", "bag-repair", "demo"):
         assert sub in result.stdout, sub
+
+
+def test_installed_params_file_starts_the_installed_gyro_sim(workspace: Workspace) -> None:
+    """config/gyro_sim.yaml is installed; the colcon-built gyro_sim starts with it
+    (`--ros-args --params-file`), holds its values, runs on /clock and follows truth/imu."""
+    pytest.importorskip("rclpy")
+    import _rosutil as ru
+    from rcl_interfaces.msg import Parameter as ParameterMsg
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.parameter import Parameter
+    from rclpy.qos import qos_profile_sensor_data
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import Imu
+
+    params = workspace.prefix / "share" / PACKAGE / "config" / "gyro_sim.yaml"
+    assert params.read_bytes() == (REPO / "config" / "gyro_sim.yaml").read_bytes()
+    domain = ru.private_domain(37)
+    env = workspace.env()
+    env.update(ru.child_env(domain))
+    argv = [str(workspace.prefix / "lib" / PACKAGE / "gyro_sim"), "--ros-args"]
+    argv += ["--params-file", str(params), "-r", "__ns:=/robot"]
+    proc = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        with ru.Probe(domain) as probe:
+            client = probe.client(GetParameters, "/robot/gyro_sim/get_parameters")
+            names = ["use_sim_time", "input", "sensitive_axis", "truth_timeout_s", "publish_rate"]
+            got = probe.call(client, GetParameters.Request(names=names)).values
+            values = [
+                Parameter.from_parameter_msg(ParameterMsg(name=n, value=v)).value
+                for n, v in zip(names, got, strict=True)
+            ]
+            assert values == [True, "imu", "z", 0.5, 200.0]
+            imu: list[Imu] = []
+            probe.node.create_subscription(Imu, "/robot/imu/data_raw", imu.append, 100)
+            clock = probe.node.create_publisher(Clock, "/clock", 10)
+            truth = probe.node.create_publisher(Imu, "/robot/truth/imu", qos_profile_sensor_data)
+            t_ns = [10 * ru.NS]
+
+            def step() -> bool:
+                t_ns[0] += 20_000_000
+                c = Clock()
+                c.clock.sec, c.clock.nanosec = divmod(t_ns[0], ru.NS)
+                clock.publish(c)
+                m = Imu()
+                m.angular_velocity.z = 1.5
+                m.linear_acceleration.z = 9.81
+                truth.publish(m)
+                probe.spin_for(0.02)
+                return len(imu) > 20 and abs(imu[-1].angular_velocity.z - 1.5) < 0.05
+
+            assert probe.spin_until(step, ru.DEADLINE_S), f"{len(imu)} samples"
+            # Samples on the simulated clock, in the frame the file names.
+            assert ru.stamp_ns(imu[-1]) >= 10 * ru.NS
+            assert imu[-1].header.frame_id == "imu_link"
+    finally:
+        proc.send_signal(2)
+        out, _ = proc.communicate(timeout=20)
+    assert proc.returncode == 0, out.decode(errors="replace")[-2000:]

@@ -96,6 +96,12 @@ def config_from_args(args: argparse.Namespace) -> GyroConfig:
         assignments=args.set,
         base={**defaults(GYRO_SIM), **flags},
     )
+    if values["input"] != "command":
+        msg = (
+            f"--set input={values['input']}: cberb simulate drives the sensor from its profile "
+            "and has no truth topic; allowed: input=command"
+        )
+        raise BagCommandError(msg)
     return GyroConfig.from_parameters(
         values, source="simulate", command=simulate_command_line(args, values)
     )

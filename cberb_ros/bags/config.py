@@ -14,7 +14,8 @@ key                         value (all strings, as rosbag2 requires)
 ``cberb_ros.parameters``    JSON object: the gyro_sim parameter set, by parameter name (device
                             fields, ``quality_factor``, ``mode_match``, ``vdc_sense``,
                             ``vdc_drive``, noise settings, ``sensitive_axis``, ``frame_id``,
-                            ``publish_rate``, ``seed``, the ``profile*`` parameters)
+                            ``publish_rate``, ``seed``, ``input``, ``truth_timeout_s``, the
+                            ``profile*`` parameters)
 ``cberb_ros.operating_point``  JSON object, derived (for readers; not needed by replay):
                             ``vdc_drive_v`` and ``vdc_sense_v`` actually applied (with
                             ``mode_match`` the matched drive bias), rest frequencies and split
@@ -108,6 +109,8 @@ class GyroConfig:
     seed: int = _default("seed")
     sensitive_axis: str = _default("sensitive_axis")
     frame_id: str = _default("frame_id")
+    rate_input: str = _default("input")
+    truth_timeout_s: float = _default("truth_timeout_s")
     profile: RateProfile = field(default_factory=RateProfile)
     thermal: ThermalProperties = field(default_factory=ThermalProperties)
     temperature: TemperatureSettings = field(default_factory=TemperatureSettings)

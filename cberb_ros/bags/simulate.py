@@ -8,6 +8,10 @@ topic                       type                                       content
 ==========================  =========================================  ======================
 ``/spin_rate_cmd``          geometry_msgs/msg/Vector3Stamped            commanded rate, rad/s,
                                                                        on the sensitive axis
+``/spin_rate_applied``      geometry_msgs/msg/Vector3Stamped            the rate applied (the
+                                                                       command clamped to the
+                                                                       stable range), 0 on the
+                                                                       other axes
 ``/modal_frequencies``      geometry_msgs/msg/Vector3Stamped            x lower Hz, y upper Hz,
                                                                        z whirl sign
 ``/imu/data_raw``           sensor_msgs/msg/Imu                         gyro_sim's own estimate
@@ -50,6 +54,7 @@ from cberb_ros.interfaces import (
     NS_PER_S,
     RATE_ESTIMATE,
     RECORDED_TOPICS,
+    SPIN_RATE_APPLIED,
     SPIN_RATE_CMD,
     TOPIC_TYPES,
     UNMEASURED_VARIANCE,
@@ -222,6 +227,8 @@ def _diagnostics_payload(
                 clamped_total=totals["clamped"],
                 resyncs=0,
                 temperature_k=temperature_k,
+                rate_input=config.rate_input,
+                truth_timeout_s=config.truth_timeout_s,
             ),
             *error_budget_values(
                 config.operating_point(), config.noise, config.thermal, config.temperature
@@ -300,6 +307,7 @@ def simulate_bag(
             stamps_ok = stamps[ok]
             payloads = {
                 SPIN_RATE_CMD: enc.vector_on_axis(stamps, cmd),
+                SPIN_RATE_APPLIED: enc.vector_on_axis(stamps, m.rate_rad_s),
                 MODAL_FREQUENCIES: enc.frequencies(stamps, m),
                 IMU_DATA_RAW: enc.imu(stamps_ok, est_ok, m.rate_variance[ok]),
                 IMU_TEMPERATURE: enc.temperature(stamps, m),
@@ -317,12 +325,13 @@ def simulate_bag(
             for j in range(len(bounds) - 1):
                 a, b = bounds[j], bounds[j + 1]
                 a_ok, b_ok = int(cut[j]), int(cut[j + 1]) if j + 1 < len(cut) else stamps_ok.size
-                for topic in (SPIN_RATE_CMD, MODAL_FREQUENCIES, IMU_TEMPERATURE):
+                for topic in (SPIN_RATE_CMD, MODAL_FREQUENCIES, SPIN_RATE_APPLIED, IMU_TEMPERATURE):
                     bag.write_many(topic, stamps[a:b], payloads[topic][a:b])
                 if b_ok > a_ok:
                     for topic in (IMU_DATA_RAW, RATE_ESTIMATE):
                         bag.write_many(topic, stamps_ok[a_ok:b_ok], payloads[topic][a_ok:b_ok])
             counts[SPIN_RATE_CMD] += count
+            counts[SPIN_RATE_APPLIED] += count
             counts[MODAL_FREQUENCIES] += count
             counts[IMU_TEMPERATURE] += count
             counts[IMU_DATA_RAW] += int(ok.sum())

@@ -45,6 +45,7 @@ __all__ = [
     "COMMAND_QOS",
     "INPUT_QOS",
     "SENSOR_QOS",
+    "TRUTH_QOS",
     "ConfiguredNode",
     "ImuTemplate",
     "run",
@@ -79,6 +80,10 @@ COMMAND_QOS = QoSProfile(
     reliability=ReliabilityPolicy.BEST_EFFORT,
     durability=DurabilityPolicy.VOLATILE,
 )
+# Truth (input imu or odometry): held, so only the latest matters, as for commands. Best
+# effort matches a simulator bridge's publisher of either reliability (ros_gz_bridge's is
+# reliable by default, SensorDataQoS ones are best effort).
+TRUTH_QOS = COMMAND_QOS
 _SPIN_SLICE_S = 0.5
 _RCLError = _impl.RCLError
 

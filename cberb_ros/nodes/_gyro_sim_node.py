@@ -1,9 +1,13 @@
 """The gyro_sim node: the CBERB FM gyroscope as a ROS 2 IMU (REP 145, REP 103).
 
-Subscribes ``spin_rate_cmd`` (geometry_msgs/Vector3Stamped, rad/s in the sensor frame) or
-runs a built-in profile; publishes ``modal_frequencies`` (x lower Hz, y upper Hz, z whirl
-sign of the lower mode), ``imu/data_raw`` (sensor_msgs/Imu, the simulator's own FM rate
-estimate on the sensitive axis) and ``/diagnostics``. See docs/nodes.md.
+The rate comes from the ``input`` parameter's topic: ``spin_rate_cmd``
+(geometry_msgs/Vector3Stamped, rad/s in the sensor frame), ``truth/imu`` (sensor_msgs/Imu,
+an ideal IMU's angular velocity) or ``truth/odom`` (nav_msgs/Odometry, twist.twist.angular in
+the child frame), or from a built-in profile until the first message. Publishes
+``modal_frequencies`` (x lower Hz, y upper Hz, z whirl sign of the lower mode),
+``imu/data_raw`` (sensor_msgs/Imu, the simulator's own FM rate estimate on the sensitive
+axis), ``spin_rate_applied`` (the rate the model applied, same stamp), ``imu/temperature``
+and ``/diagnostics``. See docs/nodes.md.
 """
 
 from __future__ import annotations
@@ -14,11 +18,13 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
+from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, Temperature
 
 from ..interfaces import (
     GYRO_STATUS_SUFFIX,
     NS_PER_S,
+    RATE_INPUTS,
     celsius_to_kelvin,
     kelvin_to_celsius,
     period_ns,
@@ -28,10 +34,12 @@ from ..sensor.diagnostics import diagnose, error_budget_values, gyro_sim_values
 from ..sensor.measurement import FmGyroSimulator, Sample
 from ..sensor.profiles import RateProfile
 from ..sensor.settings import GYRO_SIM, PROFILE_NAMES
+from ..sensor.truth import Vector3, applied_vector, finite, rates_on_axes
 from ._common import (
     COMMAND_QOS,
     INPUT_QOS,
     SENSOR_QOS,
+    TRUTH_QOS,
     ConfiguredNode,
     ImuTemplate,
     stamp_from_ns,
@@ -69,10 +77,26 @@ class GyroSimNode(ConfiguredNode):
         self._imu = ImuTemplate(str(cfg["frame_id"]), str(cfg["sensitive_axis"]))
         self._freq = Vector3Stamped()
         self._freq.header.frame_id = str(cfg["frame_id"])
+        self._applied = Vector3Stamped()
+        self._applied.header.frame_id = str(cfg["frame_id"])
         self._axis = str(cfg["sensitive_axis"])
+        self._input = str(cfg["input"])
+        self._input_topic = RATE_INPUTS[self._input]
 
+        # The rate the input asks for on the sensitive axis (command, or truth component).
         self._command = 0.0
         self._have_command = False
+        # Truth inputs: the latest valid message, held until the next (zero-order hold).
+        self._truth_xyz: Vector3 | None = None
+        # The latest truth linear acceleration (m/s^2, sensor frame; specific force as an IMU
+        # reports it), for the sensor model's acceleration input. Only input=imu carries one;
+        # with command or odometry it stays None (no acceleration given).
+        self.truth_acceleration_m_s2: Vector3 | None = None
+        self._truth_ns: int | None = None  # node clock at the last truth (or first sample)
+        self._truth_received = 0
+        self._truth_dropped = 0
+        self._truth_stale = False
+        self._frame_noted = False
         self._profile_t0: int | None = None
         self._next_ns: int | None = None
         self._last: Sample | None = None
@@ -82,10 +106,20 @@ class GyroSimNode(ConfiguredNode):
         self._pub_freq = self.create_publisher(Vector3Stamped, "modal_frequencies", SENSOR_QOS)
         self._pub_imu = self.create_publisher(Imu, "imu/data_raw", SENSOR_QOS)
         self._pub_temp = self.create_publisher(Temperature, "imu/temperature", SENSOR_QOS)
+        self._pub_applied = self.create_publisher(Vector3Stamped, "spin_rate_applied", SENSOR_QOS)
         self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self._sub = self.create_subscription(
-            Vector3Stamped, "spin_rate_cmd", self._on_command, COMMAND_QOS
-        )
+        if self._input == "imu":
+            self._sub = self.create_subscription(
+                Imu, self._input_topic, self._on_truth_imu, TRUTH_QOS
+            )
+        elif self._input == "odometry":
+            self._sub = self.create_subscription(
+                Odometry, self._input_topic, self._on_truth_odometry, TRUTH_QOS
+            )
+        else:
+            self._sub = self.create_subscription(
+                Vector3Stamped, self._input_topic, self._on_command, COMMAND_QOS
+            )
         if self.temperature.temperature_input:
             self._temp_sub = self.create_subscription(
                 Temperature, "temperature", self._on_temperature, INPUT_QOS
@@ -125,6 +159,9 @@ class GyroSimNode(ConfiguredNode):
             self._imu = ImuTemplate(str(cfg["frame_id"]), self._axis)
             self._freq.header.frame_id = str(cfg["frame_id"])
             self._temp.header.frame_id = str(cfg["frame_id"])
+            self._applied.header.frame_id = str(cfg["frame_id"])
+            if self._truth_xyz is not None:
+                self._command = rates_on_axes(self._truth_xyz, self._axis)[0]
         summary = ", ".join(f"{n}={cfg[n]}" for n in sorted(changed))
         self.get_logger().info(f"applied {summary}")
 
@@ -142,6 +179,47 @@ class GyroSimNode(ConfiguredNode):
             return
         self._command = float(value)
         self._have_command = True
+
+    def _on_truth_imu(self, msg: Imu) -> None:
+        w, a = msg.angular_velocity, msg.linear_acceleration
+        self._take_truth((w.x, w.y, w.z), (a.x, a.y, a.z), msg.header.frame_id)
+
+    def _on_truth_odometry(self, msg: Odometry) -> None:
+        # nav_msgs/Odometry: the twist is in child_frame_id, the body (sensor) frame.
+        w = msg.twist.twist.angular
+        self._take_truth((w.x, w.y, w.z), None, msg.child_frame_id)
+
+    def _take_truth(self, rate_xyz: Vector3, accel: Vector3 | None, frame: str) -> None:
+        """Hold a truth message's rate (and acceleration) until the next; drop a non-finite one."""
+        if not finite(rate_xyz, accel):
+            self._counts["dropped"] += 1
+            self._totals["dropped"] += 1
+            self._truth_dropped += 1
+            self.get_logger().warning(
+                f"dropped {self._input_topic} with angular velocity {rate_xyz!r}"
+                + (f", linear acceleration {accel!r}" if accel is not None else "")
+                + f": not finite; holding {self._command:g} rad/s",
+                throttle_duration_sec=_THROTTLE_S,
+            )
+            return
+        self._truth_xyz = rate_xyz
+        self.truth_acceleration_m_s2 = accel
+        # The component on the sensitive axis drives the one-axis model.
+        self._command = rates_on_axes(rate_xyz, self._axis)[0]
+        self._have_command = True
+        self._truth_ns = self.get_clock().now().nanoseconds
+        self._truth_received += 1
+        if not self._frame_noted:
+            self._frame_noted = True
+            self.get_logger().info(
+                f"{self._input_topic} in frame {frame!r} taken as the sensor frame "
+                f"{self.config['frame_id']!r} (no transform)"
+            )
+
+    @property
+    def truth_messages(self) -> int:
+        """Valid truth messages taken so far."""
+        return self._truth_received
 
     def _on_temperature(self, msg: Temperature) -> None:
         value = float(msg.temperature)
@@ -193,6 +271,10 @@ class GyroSimNode(ConfiguredNode):
         t.temperature = kelvin_to_celsius(s.temperature_k)
         self._pub_temp.publish(t)
         self._pub_freq.publish(f)
+        a = self._applied
+        a.header.stamp = stamp
+        a.vector.x, a.vector.y, a.vector.z = applied_vector((s.rate_rad_s,), self._axis)
+        self._pub_applied.publish(a)
         if s.valid:
             self._pub_imu.publish(self._imu.fill(stamp, s.rate_estimate_rad_s, s.rate_variance))
             self._totals["published"] += 1
@@ -208,18 +290,35 @@ class GyroSimNode(ConfiguredNode):
             self._counts["clamped"] += 1
             self._totals["clamped"] += 1
             self.get_logger().warning(
-                f"command beyond the stable range clamped to {s.rate_rad_s:.6g} rad/s",
+                f"{self._input_topic} beyond the stable range clamped to {s.rate_rad_s:.6g} rad/s",
                 throttle_duration_sec=_THROTTLE_S,
             )
+        if self._truth_ns is None:
+            self._truth_ns = stamp_ns  # a truth input's silence counts from the first sample
         self._last = s
 
     def _publish_diagnostics(self) -> None:
         s = self._last
         rate = s.rate_rad_s if s is not None else self._command
         if self._have_command or self._profile.kind == "none":
-            source = "spin_rate_cmd"
+            source = self._input_topic
         else:
             source = f"profile {self._profile.kind}"
+        warnings = []
+        age_s: float | None = None
+        if self._input != "command" and self._truth_ns is not None:
+            age_s = max(0, self.get_clock().now().nanoseconds - self._truth_ns) / NS_PER_S
+            timeout_s = float(self.config["truth_timeout_s"])
+            stale = age_s > timeout_s
+            if stale:
+                held = f"holding {self._command:g} rad/s" if self._have_command else source
+                note = f"no {self._input_topic} for {age_s:.3g} s (timeout {timeout_s:g} s); {held}"
+                warnings.append(note)
+                if not self._truth_stale:
+                    self.get_logger().warning(note)
+            self._truth_stale = stale
+            if not self._truth_received:
+                age_s = None
         d = diagnose(
             self.op,
             rate,
@@ -228,6 +327,7 @@ class GyroSimNode(ConfiguredNode):
             clamped=self._counts["clamped"] > 0,
             dropped_commands=self._counts["dropped"],
             invalid_estimates=self._counts["invalid"],
+            warnings=warnings,
             extra=gyro_sim_values(
                 rate_source=source,
                 command_rad_s=self._command,
@@ -241,6 +341,11 @@ class GyroSimNode(ConfiguredNode):
                 clamped_total=self._totals["clamped"],
                 resyncs=self._totals["resyncs"],
                 temperature_k=s.temperature_k if s else None,
+                rate_input=self._input,
+                truth_timeout_s=float(self.config["truth_timeout_s"]),
+                truth_received=self._truth_received,
+                truth_age_s=age_s,
+                dropped_truth_total=self._truth_dropped,
             )
             + list(error_budget_values(self.op, self.noise, self.thermal, self.temperature)),
         )

@@ -178,8 +178,17 @@ def gyro_sim_values(
     clamped_total: int,
     resyncs: int,
     temperature_k: float | None = None,
+    rate_input: str = "command",
+    truth_timeout_s: float = 0.5,
+    truth_received: int = 0,
+    truth_age_s: float | None = None,
+    dropped_truth_total: int = 0,
 ) -> list[tuple[str, str]]:
-    """gyro_sim's own diagnostics keys beyond ``diagnose``'s, for the node and ``simulate``."""
+    """gyro_sim's own diagnostics keys beyond ``diagnose``'s, for the node and ``simulate``.
+
+    ``truth_age_s``: node-clock time since the last truth message (None: none yet, or a
+    command input).
+    """
     return [
         ("rate_source", rate_source),
         ("command_rad_s", _fmt(command_rad_s)),
@@ -193,6 +202,11 @@ def gyro_sim_values(
         ("clamped_samples_total", str(int(clamped_total))),
         ("sample_clock_resyncs", str(int(resyncs))),
         ("sensed_temperature_k", "nan" if temperature_k is None else _fmt(temperature_k)),
+        (_key("input"), rate_input),
+        (_key("truth_timeout_s"), _fmt(truth_timeout_s)),
+        ("truth_messages", str(int(truth_received))),
+        ("truth_age_s", "nan" if truth_age_s is None else _fmt(truth_age_s)),
+        ("dropped_truth_total", str(int(dropped_truth_total))),
     ]
 
 
@@ -205,6 +219,7 @@ def diagnose(
     clamped: bool = False,
     dropped_commands: int = 0,
     invalid_estimates: int = 0,
+    warnings: Iterable[str] = (),
     extra: Iterable[tuple[str, str]] = (),
 ) -> Diagnosis:
     """Diagnose the sensor at this operating point and (applied) rate.
@@ -214,8 +229,8 @@ def diagnose(
     Coriolis split dominates: sensitivity at least half the matched one); ``mismatched-
     quadratic`` (sensitivity below half the matched one: the split grows with rate^2, WARN);
     ``near instability`` (|rate| at least 80 % of the instability onset, WARN). A clamped
-    command is an ERROR; dropped commands, invalid estimates and a pull-in margin below 5 %
-    are warnings.
+    command is an ERROR; dropped commands, invalid estimates, a pull-in margin below 5 % and
+    each of ``warnings`` (a note of the caller's, e.g. a silent truth input) are warnings.
     """
     s = summarize(op)
     rate = float(rate_rad_s)
@@ -258,6 +273,9 @@ def diagnose(
     if invalid_estimates:
         level = max(level, DiagnosticLevel.WARN)
         notes.append(f"{invalid_estimates} frequency pair(s) no rate produces")
+    for note in warnings:
+        level = max(level, DiagnosticLevel.WARN)
+        notes.append(note)
     message = regime if not notes else f"{regime}: " + "; ".join(notes)
 
     values: list[tuple[str, str]] = [

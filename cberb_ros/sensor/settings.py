@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from importlib import resources
 from typing import Any, TypeVar
 
-from ..interfaces import AXES
+from ..interfaces import AXES, RATE_INPUTS
 from ..model.errors import ParameterError
 from ..model.parameters import DeviceParameters
 from ..model.reduced import OperatingPoint
@@ -247,7 +247,7 @@ def _device_settings() -> list[Setting]:
     ]
 
 
-_CHOICES = {"axes": AXES, "profile_kinds": PROFILE_KINDS}
+_CHOICES = {"axes": AXES, "profile_kinds": PROFILE_KINDS, "rate_inputs": tuple(RATE_INPUTS)}
 
 
 def _load_table() -> tuple[Setting, ...]:

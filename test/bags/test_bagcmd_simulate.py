@@ -27,11 +27,13 @@ from cberb_ros.interfaces import (
     MODAL_FREQUENCIES,
     RATE_ESTIMATE,
     RECORDED_TOPICS,
+    SPIN_RATE_APPLIED,
     SPIN_RATE_CMD,
     TOPIC_TYPES,
     period_ns,
 )
 from cberb_ros.sensor import RateEstimator, RateProfile
+from cberb_ros.sensor.operating import max_rate_rad_s
 
 
 def run_json(capsys: pytest.CaptureFixture[str], *argv: str) -> dict:
@@ -73,6 +75,7 @@ def test_simulate_cli_writes_every_gyro_topic(
     assert out["samples"] == 400
     assert out["messages"] == {
         SPIN_RATE_CMD: 400,
+        SPIN_RATE_APPLIED: 400,
         MODAL_FREQUENCIES: 400,
         IMU_DATA_RAW: 400,
         RATE_ESTIMATE: 400,
@@ -119,6 +122,16 @@ def test_simulate_matches_gyro_sim_step_by_step(tmp_path: Path) -> None:
     np.testing.assert_array_equal([s.lower_hz for s in steps], xyz[:, 0])
     np.testing.assert_array_equal([s.upper_hz for s in steps], xyz[:, 1])
     np.testing.assert_array_equal([s.whirl for s in steps], xyz[:, 2])
+    # The bag carries its truth as gyro_sim publishes it: the applied rate on the sensitive
+    # axis (x here), 0 on the others, on the frequencies' stamps.
+    raw = BagReader(tmp_path / "b").read_messages([SPIN_RATE_APPLIED])[SPIN_RATE_APPLIED]
+    applied = decode_vector3_stamped(raw.payloads)
+    np.testing.assert_array_equal(applied.xyz[:, 0], [s.rate_rad_s for s in steps])
+    assert np.all(applied.xyz[:, 1:] == 0.0)
+    freq_raw = BagReader(tmp_path / "b").read_messages([MODAL_FREQUENCIES])[MODAL_FREQUENCIES]
+    np.testing.assert_array_equal(
+        applied.stamp_ns, decode_vector3_stamped(freq_raw.payloads).stamp_ns
+    )
 
 
 def test_payloads_are_the_typestores_bytes_and_follow_rep145(tmp_path: Path) -> None:
@@ -163,6 +176,22 @@ def test_payloads_are_the_typestores_bytes_and_follow_rep145(tmp_path: Path) -> 
     diag = store.deserialize_cdr(raw[DIAGNOSTICS].payloads[0], TOPIC_TYPES[DIAGNOSTICS])
     values = {kv.key: kv.value for kv in diag.status[0].values}
     assert values["regime"] == "matched" and values["sensitive_axis"] == "z"
+
+
+def test_applied_rate_is_the_command_clamped_to_the_stable_range(tmp_path: Path) -> None:
+    """Beyond the stable range /spin_rate_cmd keeps the command, /spin_rate_applied the clamp."""
+    config = GyroConfig(
+        profile=RateProfile("constant", 1e6), publish_rate=100.0, seed=2, sensitive_axis="y"
+    )
+    result = simulate_bag(tmp_path / "b", config, duration_s=0.2)
+    assert result.clamped_samples == 20
+    raw = BagReader(tmp_path / "b").read_messages([SPIN_RATE_CMD, SPIN_RATE_APPLIED])
+    cmd = decode_vector3_stamped(raw[SPIN_RATE_CMD].payloads).xyz
+    applied = decode_vector3_stamped(raw[SPIN_RATE_APPLIED].payloads).xyz
+    top = max_rate_rad_s(config.operating_point())
+    assert np.all(cmd[:, 1] == 1e6)
+    np.testing.assert_array_equal(applied[:, 1], np.full(20, top))
+    assert np.all(applied[:, [0, 2]] == 0.0) and 9e4 < top < 9.5e4
 
 
 def test_mismatched_biases_and_ideal_sensor(
@@ -219,7 +248,7 @@ def test_progress_bar_goes_to_stderr(tmp_path: Path, capsys: pytest.CaptureFixtu
     out, err = capsys.readouterr()
     assert code == 0
     assert "cberb simulate" in err and "sample" in err
-    assert "message_count: 100" in out  # 20 samples x 5 topics, no diagnostics before 1 s
+    assert "message_count: 120" in out  # 20 samples x 6 topics, no diagnostics before 1 s
 
 
 def test_simulate_replay_and_the_cli_do_not_import_rclpy() -> None:

@@ -24,7 +24,13 @@ from cberb_ros.bags import BagReader, decode_vector3_stamped
 from cberb_ros.bags.cdr import typestore
 from cberb_ros.bags.config import KEY_COMMAND, GyroConfig
 from cberb_ros.bags.replay import replay_bag
-from cberb_ros.interfaces import DIAGNOSTICS, MODAL_FREQUENCIES, RECORDED_TOPICS, SPIN_RATE_CMD
+from cberb_ros.interfaces import (
+    DIAGNOSTICS,
+    MODAL_FREQUENCIES,
+    RECORDED_TOPICS,
+    SPIN_RATE_APPLIED,
+    SPIN_RATE_CMD,
+)
 
 BAGS = Path(__file__).resolve().parents[2] / "bags"
 SAMPLE_BAGS = sorted(p for p in BAGS.iterdir() if (p / "metadata.yaml").exists())
@@ -54,7 +60,9 @@ def test_the_sample_bags_are_there_and_small() -> None:
             custom = reader.read_custom_data()
         config = GyroConfig.from_custom_data(custom)
         if config.source == "simulate":
-            assert set(counts) == set(RECORDED_TOPICS)
+            # The sample bags predate /spin_rate_applied (replay then compares with the
+            # command); every other recorded topic is there.
+            assert set(RECORDED_TOPICS) - {SPIN_RATE_APPLIED} <= set(counts) <= set(RECORDED_TOPICS)
             assert all(n >= 100 for t, n in counts.items() if t != DIAGNOSTICS)
             assert counts[DIAGNOSTICS] >= 1  # 1 Hz
             assert custom[KEY_COMMAND] in readme.replace("\\\n", "").replace("\n  ", " ")
