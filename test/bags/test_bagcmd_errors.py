@@ -103,6 +103,8 @@ def test_record_into_an_existing_directory(
         (["--seed", "-3"], "-3"),
         (["--set", "youngs_modulus=-1"], "youngs_modulus"),
         (["--white-noise", "-1"], "'-1'"),
+        (["--set", "input=imu"], "no truth topic"),
+        (["--set", "input=gazebo"], "allowed: command, imu, odometry"),
     ],
 )
 def test_simulate_bad_options(

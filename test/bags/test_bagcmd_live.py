@@ -32,6 +32,7 @@ from sensor_msgs.msg import Imu  # noqa: E402
 from cberb_ros.bags import BagReader, decode_imu, decode_vector3_stamped  # noqa: E402
 from cberb_ros.bags.config import GyroConfig  # noqa: E402
 from cberb_ros.bags.replay import replay_bag  # noqa: E402
+from cberb_ros.interfaces import period_ns  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -91,18 +92,26 @@ def _check_replay_and_resimulation(bag: Path) -> None:
     assert result.metrics["errors"]["offline"]["rms_rad_s"] < 0.05
     with BagReader(bag) as reader:
         config = GyroConfig.from_custom_data(reader.read_custom_data())
-        raw = reader.read_messages(["/modal_frequencies"])["/modal_frequencies"]
-    freqs = decode_vector3_stamped(raw.payloads)
+        raw = reader.read_messages(["/modal_frequencies", "/spin_rate_applied"])
+    freqs = decode_vector3_stamped(raw["/modal_frequencies"].payloads)
     index, stream = resimulate_recording(config, freqs.stamp_ns, freqs.xyz[:, 0])
     np.testing.assert_array_equal(stream.lower_hz[index], freqs.xyz[:, 0])
     np.testing.assert_array_equal(stream.upper_hz[index], freqs.xyz[:, 1])
     np.testing.assert_array_equal(stream.whirl[index], freqs.xyz[:, 2])
+    # The bag carries its own truth: the rate the node applied, on the samples' grid.
+    applied = decode_vector3_stamped(raw["/spin_rate_applied"].payloads)
+    inside = (applied.stamp_ns >= freqs.stamp_ns[0]) & (applied.stamp_ns <= freqs.stamp_ns[-1])
+    assert inside.sum() > 50
+    k = (applied.stamp_ns[inside] - freqs.stamp_ns[0]) // period_ns(config.publish_rate)
+    np.testing.assert_array_equal(
+        applied.xyz[inside, config.axis_index], stream.rate_rad_s[index[0] + k]
+    )
 
 
 def test_record_then_ctrl_c_gives_a_clean_bag(live_gyro: int, tmp_path: Path) -> None:
     bag = tmp_path / "rec"
     rec = Proc([_script("cberb"), "record", str(bag), "--json"], live_gyro, tmp_path / "r.log")
-    rec.wait_for(_recorded_enough(rec, 400), "5 topics and 400 messages recorded")
+    rec.wait_for(_recorded_enough(rec, 600), "5 topics and 600 messages recorded")
     code, out = rec.stop(signal.SIGINT)
     assert code == 0, rec.lines[-5:]
     result = json.loads(out)
