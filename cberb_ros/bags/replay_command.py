@@ -71,6 +71,79 @@ def held_commands(commands: RawMessages, stamp_ns: IntArray, axis: int) -> Float
     return np.where(idx >= 0, cv[np.maximum(idx, 0)], np.nan)
 
 
+class CommandStream:
+    """The commanded rate block by block, as :func:`commanded_rate` gives it for a whole bag.
+
+    Args:
+        config: The bag's configuration.
+        mode: ``topic`` (``/spin_rate_cmd`` held), ``zeros`` (profile none), ``profile``
+            (the bag's profile from ``t0_ns``; None: from the first stamp) or ``none``.
+        source: The ``command_source`` text.
+        t0_ns: Start of the profile.
+    """
+
+    def __init__(self, config: GyroConfig, mode: str, source: str, t0_ns: int | None = None):
+        self.config = config
+        self.mode = mode
+        self.source = source
+        self.t0_ns = t0_ns
+        self._last: tuple[int, float] | None = None  # the last command of earlier blocks
+
+    def at(
+        self, stamp_ns: IntArray, cmd_stamp_ns: IntArray, cmd_value: FloatArray
+    ) -> FloatArray | None:
+        """The command on ``stamp_ns``, given this block's commands (stamp, value)."""
+        if self.mode == "none":
+            return None
+        if self.mode == "zeros":
+            return np.zeros(stamp_ns.size)
+        if self.mode == "profile":
+            if self.t0_ns is None and stamp_ns.size:
+                self.t0_ns = int(stamp_ns[0])
+            t0 = self.t0_ns or 0
+            return self.config.profile((stamp_ns - t0) / NS_PER_S)
+        order = np.argsort(cmd_stamp_ns, kind="stable")
+        cs, cv = cmd_stamp_ns[order], cmd_value[order]
+        if self._last is not None:
+            cs = np.concatenate([[self._last[0]], cs])
+            cv = np.concatenate([[self._last[1]], cv])
+        idx = np.searchsorted(cs, stamp_ns, side="right") - 1
+        out = (
+            np.where(idx >= 0, cv[np.maximum(idx, 0)], np.nan)
+            if cs.size
+            else np.full(stamp_ns.size, np.nan)
+        )
+        if cs.size:
+            self._last = (int(cs[-1]), float(cv[-1]))
+        return np.asarray(out, dtype=np.float64)
+
+
+def plan_command(
+    config: GyroConfig, commands: int | None, *, profile_known: bool
+) -> tuple[str, str]:
+    """How :class:`CommandStream` gets the command: ``(mode, command_source)``.
+
+    Args:
+        config: The bag's configuration.
+        commands: Messages on the command topic; None when the bag has no such topic.
+        profile_known: As for :func:`commanded_rate`.
+
+    The mode ``fit`` means: the profile, its start fitted to the estimate first.
+    """
+    if commands:
+        return "topic", SPIN_RATE_CMD
+    if not profile_known:
+        return "none", "none"
+    if config.source == "record" or commands is None:
+        kind = config.profile.kind
+        if kind == "none":
+            return "zeros", "profile none (rate 0)"
+        if kind == "constant":
+            return "profile", "profile constant"
+        return "fit", f"profile {kind} (start fitted to the estimate; lag absorbed)"
+    return "none", "none"
+
+
 def fit_profile_t0(config: GyroConfig, stamp_ns: IntArray, estimate: FloatArray) -> int:
     """Start of the bag's periodic profile that best explains the estimate (least squares)."""
     profile = config.profile
@@ -93,4 +166,4 @@ def fit_profile_t0(config: GyroConfig, stamp_ns: IntArray, estimate: FloatArray)
     return int(s[0] - round(offset))
 
 
-__all__ = ["commanded_rate", "fit_profile_t0", "held_commands"]
+__all__ = ["CommandStream", "commanded_rate", "fit_profile_t0", "held_commands", "plan_command"]

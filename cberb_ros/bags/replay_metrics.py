@@ -230,3 +230,217 @@ __all__ = [
     "sample_period_s",
     "tracking_lag_s",
 ]
+
+
+# --- streamed accumulators ------------------------------------------------------------------
+# Each takes a bag block by block and ends with what its array function above returns for
+# the whole record (up to the order of floating-point sums); the tests hold them together.
+
+
+class ErrorAccumulator:
+    """:func:`error_stats` over blocks (Chan et al.'s pairwise update of means and co-moments)."""
+
+    def __init__(self) -> None:
+        self.n = 0
+        self._sum_e2 = 0.0
+        self._max_abs = 0.0
+        self._max_ref = 0.0
+        self._mean_e = self._m2_e = 0.0
+        self._mean_r = self._mean_x = self._m2_r = self._c_rx = 0.0
+
+    def add(self, estimate: FloatArray, reference: FloatArray) -> None:
+        """One block of estimates and the references they are scored against."""
+        ok = np.isfinite(estimate) & np.isfinite(reference)
+        x, r = estimate[ok], reference[ok]
+        nb = int(x.size)
+        if nb == 0:
+            return
+        e = x - r
+        mean_e, mean_r, mean_x = float(e.mean()), float(r.mean()), float(x.mean())
+        ec, rc, xc = e - mean_e, r - mean_r, x - mean_x
+        m2_e, m2_r, c_rx = float(np.dot(ec, ec)), float(np.dot(rc, rc)), float(np.dot(rc, xc))
+        na, n = self.n, self.n + nb
+        de, dr, dx = mean_e - self._mean_e, mean_r - self._mean_r, mean_x - self._mean_x
+        f = na * nb / n
+        self._m2_e += m2_e + de * de * f
+        self._m2_r += m2_r + dr * dr * f
+        self._c_rx += c_rx + dr * dx * f
+        self._mean_e += de * nb / n
+        self._mean_r += dr * nb / n
+        self._mean_x += dx * nb / n
+        self.n = n
+        self._sum_e2 += float(np.dot(e, e))
+        self._max_abs = max(self._max_abs, float(np.abs(e).max()))
+        self._max_ref = max(self._max_ref, float(np.abs(r).max()))
+
+    def result(self) -> dict[str, Any]:
+        """The :func:`error_stats` dict."""
+        n = self.n
+        if n == 0:
+            return error_stats(np.zeros(0), np.zeros(0))
+        var = self._m2_r
+        scale: float | None
+        if var > 1e-12 * n * max(1.0, self._max_ref**2):
+            scale = self._c_rx / var - 1.0
+        elif abs(self._mean_r) > 0:
+            scale = self._mean_x / self._mean_r - 1.0
+        else:
+            scale = None
+        return {
+            "n": n,
+            "rms_rad_s": math.sqrt(self._sum_e2 / n),
+            "bias_rad_s": self._mean_e,
+            "std_rad_s": math.sqrt(max(self._m2_e, 0.0) / n),
+            "max_abs_error_rad_s": self._max_abs,
+            "scale_factor_error": scale,
+        }
+
+
+class LagAccumulator:
+    """:func:`tracking_lag_s` over blocks: the cross-correlation summed block by block.
+
+    Args:
+        max_lag: Shifts kept, in samples (at least what the final record asks for; a longer
+            record than this bound allows is searched up to the bound).
+    """
+
+    def __init__(self, max_lag: int) -> None:
+        self.k = max(2, int(max_lag))
+        self.n = 0
+        self._xc = np.zeros(self.k + 1)
+        self._tail_c = np.zeros(0)  # the last k commands (compressed to finite pairs)
+        self._head_e2 = np.zeros(0)  # e^2 of the first k + 1 estimates
+        self._e2 = 0.0
+        self._c2 = 0.0
+        self._c_min = math.inf
+        self._c_max = -math.inf
+        self._c_absmax = 0.0
+
+    def add(self, command: FloatArray, estimate: FloatArray) -> None:
+        """One block of commanded and estimated rates on the same stamps."""
+        ok = np.isfinite(command) & np.isfinite(estimate)
+        c, e = command[ok], estimate[ok]
+        b = int(c.size)
+        if b == 0:
+            return
+        ext = np.concatenate([self._tail_c, c])
+        lead = self._tail_c.size
+        # Padding past every shift kept: negative lags wrap into zeros, not into data.
+        size = 1 << math.ceil(math.log2(ext.size + max(b, self.k + 1)))
+        # corr[lag] = sum_j e[j] ext[j + lag]; shift k pairs e[j] with ext[lead + j - k].
+        corr = np.fft.irfft(np.fft.rfft(ext, size) * np.conj(np.fft.rfft(e, size)), size)
+        ks = np.arange(self.k + 1)
+        self._xc += corr[(lead - ks) % size]
+        if self._head_e2.size <= self.k:
+            self._head_e2 = np.concatenate(
+                [self._head_e2, (e * e)[: self.k + 1 - self._head_e2.size]]
+            )
+        self._tail_c = ext[-self.k :]
+        self.n += b
+        self._e2 += float(np.dot(e, e))
+        self._c2 += float(np.dot(c, c))
+        self._c_min = min(self._c_min, float(c.min()))
+        self._c_max = max(self._c_max, float(c.max()))
+        self._c_absmax = max(self._c_absmax, float(np.abs(c).max()))
+
+    def result(self, period_s: float) -> float | None:
+        """The lag (s), as :func:`tracking_lag_s` finds it on the whole record."""
+        n = self.n
+        if n < 16 or self._c_max - self._c_min <= 1e-12 * max(1.0, self._c_absmax):
+            return None
+        max_lag = min(self.k, max(2, int(min(MAX_LAG_S / period_s, n // 4))))
+        k = np.arange(max_lag + 1)
+        e2_prefix = np.concatenate([[0.0], np.cumsum(self._head_e2)])[k]
+        c2_suffix = np.concatenate([[0.0], np.cumsum((self._tail_c * self._tail_c)[::-1])])[k]
+        mse = ((self._e2 - e2_prefix) + (self._c2 - c2_suffix) - 2.0 * self._xc[k]) / (n - k)
+        best = int(np.argmin(mse))
+        frac = 0.0
+        if 0 < best < max_lag:
+            y0, y1, y2 = mse[best - 1], mse[best], mse[best + 1]
+            den = y0 - 2 * y1 + y2
+            frac = float(0.5 * (y0 - y2) / den) if den > 0 else 0.0
+        return (best + frac) * period_s
+
+
+class DelayAccumulator:
+    """:func:`latency_stats` over blocks; the delays are kept (int32 while they fit)."""
+
+    def __init__(self, capacity: int = 1 << 16) -> None:
+        self._data = np.empty(max(16, capacity), np.int32)
+        self._n = 0
+
+    def add(self, delay_ns: IntArray) -> None:
+        """One block of delays (ns)."""
+        d = np.asarray(delay_ns)
+        if d.size == 0:
+            return
+        if self._data.dtype == np.int32 and (
+            int(d.min()) < np.iinfo(np.int32).min or int(d.max()) > np.iinfo(np.int32).max
+        ):
+            self._data = self._data.astype(np.int64)
+        need = self._n + d.size
+        if need > self._data.size:
+            grown = np.empty(max(need, int(self._data.size * 1.5)), self._data.dtype)
+            grown[: self._n] = self._data[: self._n]
+            self._data = grown
+        self._data[self._n : need] = d
+        self._n = need
+
+    def result(self) -> dict[str, Any] | None:
+        """The :func:`latency_stats` dict."""
+        return latency_stats(self._data[: self._n].astype(np.int64))
+
+
+class PeriodAccumulator:
+    """The median spacing of a stream of stamps, from counts of each spacing.
+
+    Counts stay few on a sample grid; past ``max_distinct`` distinct spacings (jittery
+    stamps) they are kept to the microsecond.
+    """
+
+    def __init__(self, max_distinct: int = 100_000) -> None:
+        self._counts: dict[int, int] = {}
+        self._last: int | None = None
+        self._quantum = 1
+        self._max = max_distinct
+
+    def add(self, stamps: IntArray) -> None:
+        """One block of stamps, in the order recorded."""
+        if stamps.size == 0:
+            return
+        s = stamps if self._last is None else np.concatenate([[self._last], stamps])
+        self._last = int(stamps[-1])
+        d = np.diff(s)
+        if d.size == 0:
+            return
+        if self._quantum > 1:
+            d = np.round(d / self._quantum).astype(np.int64) * self._quantum
+        values, counts = np.unique(d, return_counts=True)
+        for v, c in zip(values.tolist(), counts.tolist(), strict=True):
+            self._counts[v] = self._counts.get(v, 0) + c
+        if len(self._counts) > self._max and self._quantum == 1:
+            self._quantum = 1000
+            merged: dict[int, int] = {}
+            for v, c in self._counts.items():
+                key = round(v / 1000) * 1000
+                merged[key] = merged.get(key, 0) + c
+            self._counts = merged
+
+    def median_ns(self) -> float | None:
+        """The median spacing (ns), as ``np.median`` of the spacings gives it."""
+        total = sum(self._counts.values())
+        if total == 0:
+            return None
+        keys = sorted(self._counts)
+        cum = np.cumsum([self._counts[k] for k in keys])
+        lo = keys[int(np.searchsorted(cum, (total - 1) // 2, side="right"))]
+        hi = keys[int(np.searchsorted(cum, total // 2, side="right"))]
+        return (lo + hi) / 2.0
+
+
+__all__ += [
+    "DelayAccumulator",
+    "ErrorAccumulator",
+    "LagAccumulator",
+    "PeriodAccumulator",
+]

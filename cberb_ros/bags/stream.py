@@ -45,7 +45,7 @@ class GrowingArray:
         return self._n
 
     @property
-    def values(self) -> npt.NDArray[np.generic]:
+    def values(self) -> npt.NDArray[Any]:
         """The values so far (a view: copy it before extending again)."""
         return self._data[: self._n]
 
