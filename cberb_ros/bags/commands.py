@@ -1,9 +1,10 @@
-"""``cberb`` subcommands of the bag layer: simulate, replay, record, play, bag-repair.
+"""``cberb`` subcommands of the bag layer: simulate, replay, allan, record, play, bag-repair.
 
-Registered by ``cberb_ros.cli`` through :func:`register`. ``simulate``, ``replay`` and
-``bag-repair`` are ROS-free; ``record`` and ``play`` need rclpy (``cberb_ros.nodes``), loaded
-only when they run. Handlers return a dict (printed as JSON with ``--json``); bad input
-raises a ``CberbError``/``ValueError``, which the CLI prints as one line, exit code 2.
+Registered by ``cberb_ros.cli`` through :func:`register`. ``simulate``, ``replay``,
+``allan`` and ``bag-repair`` are ROS-free; ``record`` and ``play`` need rclpy
+(``cberb_ros.nodes``), loaded only when they run. Handlers return a dict (printed as JSON
+with ``--json``); bad input raises a ``CberbError``/``ValueError``, which the CLI prints as
+one line, exit code 2.
 """
 
 from __future__ import annotations
@@ -264,6 +265,52 @@ def _replay_human(out: dict[str, Any]) -> dict[str, Any]:
     return lines
 
 
+# --- allan -----------------------------------------------------------------------------
+
+
+def cmd_allan(args: argparse.Namespace) -> dict[str, Any]:
+    from cberb_ros.bags.allan_bag import allan_bag, write_kalibr
+    from cberb_ros.bags.allan_plot import plot_allan
+
+    report = allan_bag(args.bag, topic=args.topic, axis=args.axis)
+    out = report.as_dict()
+    for note in report.notes:
+        sys.stderr.write(f"cberb allan: {note}\n")
+    if out["damaged"]:
+        sys.stderr.write(damage_line("allan", args.bag, out["damaged"]))
+    out["plot"] = None
+    if args.plot:
+        title = f"{report.topic} ({report.axis})"
+        # The noise budget's prediction is drawn when one is passed (prediction=...).
+        out["plot"] = str(plot_allan(report.curve, report.fit, args.plot, title=title))
+    out["kalibr"] = str(write_kalibr(report, args.kalibr)) if args.kalibr else None
+    if not args.json:
+        return _allan_human(out)
+    return out
+
+
+def _allan_human(out: dict[str, Any]) -> dict[str, Any]:
+    lines: dict[str, Any] = {
+        "bag": out["bag"],
+        "topic": f"{out['topic']} axis {out['axis']} ({out['of']})",
+        "samples": f"{out['samples']} at {out['rate_hz']:.6g} Hz over {out['duration_s']:.1f} s",
+        "angle random walk": (
+            f"{_fmt(out['arw_rad_s_per_sqrt_hz'])} rad/s/sqrt(Hz) = "
+            f"{_fmt(out['arw_deg_per_sqrt_h'])} deg/sqrt(h)"
+        ),
+        "bias instability": (
+            f"{_fmt(out['bias_instability_rad_s'])} rad/s = "
+            f"{_fmt(out['bias_instability_deg_per_h'])} deg/h"
+        ),
+        "rate random walk": f"{_fmt(out['rate_random_walk_rad_s_per_sqrt_s'])} rad/s/sqrt(s)",
+        "grade": out["grade"] or "n/a",
+    }
+    for key in ("plot", "kalibr"):
+        if out[key]:
+            lines[key] = out[key]
+    return lines
+
+
 # --- record / play / repair -------------------------------------------------------------
 
 
@@ -477,6 +524,28 @@ def _operating_point_options(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_allan(sub: Any, common: argparse.ArgumentParser) -> None:
+    p = sub.add_parser(
+        "allan",
+        parents=[common],
+        help="IEEE 952 noise terms (ARW, bias instability, RRW) of a bag's gyro rate",
+    )
+    p.add_argument("bag", metavar="BAG", help="bag directory or .mcap file")
+    p.add_argument(
+        "--topic",
+        metavar="T",
+        help="sensor_msgs/msg/Imu topic (default: gyro_sim's, or the bag's only Imu topic)",
+    )
+    p.add_argument(
+        "--axis",
+        choices=("x", "y", "z"),
+        help="angular velocity axis (default: the bag's sensitive axis, else x)",
+    )
+    p.add_argument("--plot", metavar="FILE.png", help="write the Allan deviation and its fit")
+    p.add_argument("--kalibr", metavar="FILE.yaml", help="write a Kalibr imu.yaml")
+    p.set_defaults(handler=cmd_allan)
+
+
 def _add_record(sub: Any, common: argparse.ArgumentParser) -> None:
     p = sub.add_parser("record", parents=[common], help="record the gyro topics into a bag")
     p.add_argument("output_dir", metavar="OUTPUT_DIR", help="bag directory to create")
@@ -536,7 +605,7 @@ def _add_bag_repair(sub: Any, common: argparse.ArgumentParser) -> None:
 
 def register(sub: Any, common: argparse.ArgumentParser) -> None:
     """Add the bag subcommands to the ``cberb`` parser."""
-    for add in (_add_simulate, _add_replay, _add_record, _add_play, _add_bag_repair):
+    for add in (_add_simulate, _add_replay, _add_allan, _add_record, _add_play, _add_bag_repair):
         add(sub, common)
 
 

@@ -192,7 +192,9 @@ class _Inversion:
         }
 
 
-def _imu_decoder(axis: int) -> Any:
+def imu_rate_decoder(axis: int) -> Any:
+    """A stream decoder of ``sensor_msgs/msg/Imu``: stamp, log time, the axis' rate."""
+
     def decode(payloads: Payloads, log: IntArray) -> Columns:
         batch = decode_imu(payloads)
         return {
@@ -204,7 +206,9 @@ def _imu_decoder(axis: int) -> Any:
     return decode
 
 
-def _command_decoder(axis: int) -> Any:
+def command_decoder(axis: int) -> Any:
+    """A stream decoder of the ``Vector3Stamped`` command: stamp and the axis' value."""
+
     def decode(payloads: Payloads, log: IntArray) -> Columns:
         batch = decode_vector3_stamped(payloads)
         return {"stamp": batch.stamp_ns, "value": np.array(batch.xyz[:, axis])}
@@ -480,10 +484,10 @@ def replay_bag(
             ("imu", IMU_DATA_RAW, gyro.imu),
         ):
             if found is not None:
-                roles[role] = Role(found, _imu_decoder(axis))
+                roles[role] = Role(found, imu_rate_decoder(axis))
                 online_roles[role] = canonical
         if mode == "topic" and gyro.command is not None:
-            roles["cmd"] = Role(gyro.command, _command_decoder(axis))
+            roles["cmd"] = Role(gyro.command, command_decoder(axis))
         present = {canonical: counts[roles[r].topic] for r, canonical in online_roles.items()}
         online_topic = next((t for t in ONLINE_TOPICS if present.get(t)), None)
         if online_topic is None:
@@ -583,9 +587,11 @@ __all__ = [
     "ReplayResult",
     "Series",
     "allan_deviation",
+    "command_decoder",
     "damaged_summary",
     "error_stats",
     "fit_profile_t0",
+    "imu_rate_decoder",
     "plot_replay",
     "replay_bag",
     "tracking_lag_s",

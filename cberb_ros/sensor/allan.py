@@ -12,19 +12,21 @@
 
   - Angle random walk N: sigma = N / sqrt(tau). A line of slope -1/2 is fitted (in log
     space, slope fixed) through the points whose local slope lies within ``SLOPE_TOL``
-    of -1/2, and read at tau = 1 s. Units rad/s/sqrt(Hz); deg/sqrt(h) = N * 180/pi * 60.
+    of -1/2 (at least ``MIN_REGION_POINTS`` of them), and read at tau = 1 s. Units
+    rad/s/sqrt(Hz); deg/sqrt(h) = N * 180/pi * 60.
   - Bias instability B: the flat floor of the curve, sigma_min = sqrt(2 ln 2 / pi) B =
-    0.664 B for a 1/f rate noise, so B = sigma_min / 0.664. The minimum counts as a floor
-    only where the curve has flattened: the segment arriving at it has a slope of at
-    least -1/2 + ``FLOOR_RISE`` (a minimum that the -1/2 line still runs into is the end
-    of the record, not a floor).
+    0.664 B for a 1/f rate noise, so B = sigma_min / 0.664. The floor is the lowest of
+    the points the curve arrives at flattened, by a segment of slope at least -1/2 +
+    ``FLOOR_RISE`` (a minimum that the -1/2 line still runs into is the end of the
+    record, not a floor).
   - Rate random walk K: sigma = K sqrt(tau / 3). A line of slope +1/2 is fitted through
-    the points whose local slope lies within ``SLOPE_TOL`` of +1/2, and read at tau = 3 s.
+    the points whose local slope lies within ``SLOPE_TOL`` of +1/2 (at least
+    ``MIN_REGION_POINTS``), and read at tau = 3 s.
     Units rad/s/sqrt(s), which is rad/s^2/sqrt(Hz), Kalibr's ``gyroscope_random_walk``.
 
   A term is None when the data shows no such region (a record too short for the floor
   or the random walk to appear among the reliable points, or a noise that has none).
-* :func:`grade`: the grade of Yazdi, Najafi and Ayazi, "Micromachined inertial sensors",
+* :func:`grade`: the grade of Yazdi, Ayazi and Najafi, "Micromachined inertial sensors",
   Proc. IEEE 86(8), 1998, Table 1, from the angle random walk and the bias instability
   (the table's "bias drift"). One table, here, for the Allan report and the noise budget.
 """
@@ -44,6 +46,7 @@ __all__ = [
     "GRADES",
     "GRADE_ORDER",
     "MIN_CLUSTERS",
+    "MIN_REGION_POINTS",
     "SLOPE_TOL",
     "AllanAccumulator",
     "AllanCurve",
@@ -68,8 +71,10 @@ BIAS_INSTABILITY_FACTOR = math.sqrt(2.0 * math.log(2.0) / math.pi)  # 0.6643
 MIN_CLUSTERS = 16
 # How close a local slope must be to -1/2 (or +1/2) to count as that region.
 SLOPE_TOL = 0.15
-# How far above -1/2 the slope arriving at the minimum must be for it to be a floor.
+# How far above -1/2 the slope arriving at a point must be for it to be on the floor.
 FLOOR_RISE = 0.25
+# A -1/2 or +1/2 region needs this many points (one point is the scatter of the tail).
+MIN_REGION_POINTS = 2
 # Phase samples per slice of the Allan sums (bounds the temporaries).
 _SLICE = 1 << 20
 
@@ -108,7 +113,7 @@ GRADES: Mapping[str, Mapping[str, tuple[float, float]]] = {
     "tactical": {"arw_deg_per_sqrt_h": (0.05, 0.5), "bias_deg_per_h": (0.1, 10.0)},
     "navigation": {"arw_deg_per_sqrt_h": (0.0, 0.001), "bias_deg_per_h": (0.0, 0.01)},
 }
-"""Yazdi, Najafi and Ayazi, Proc. IEEE 86(8), 1998, Table 1 (navigation = their "inertial")."""
+"""Yazdi, Ayazi and Najafi, Proc. IEEE 86(8), 1998, Table 1 (navigation = their "inertial")."""
 
 
 def _grade_of(value: float, quantity: str) -> str:
@@ -342,21 +347,23 @@ def fit_ieee952(curve: AllanCurve) -> NoiseFit:
 
     n_value, n_range = None, None
     white = np.abs(local + 0.5) <= SLOPE_TOL
-    if white.any():
+    if np.count_nonzero(white) >= MIN_REGION_POINTS:
         # log sigma = log N - (1/2) log tau: the line's value at tau = 1 s is N.
         n_value = float(np.exp(np.mean(ld[white] + 0.5 * lt[white])))
         n_range = (float(tau[white].min()), float(tau[white].max()))
 
     k_value, k_range = None, None
     walk = np.abs(local - 0.5) <= SLOPE_TOL
-    if walk.any():
+    if np.count_nonzero(walk) >= MIN_REGION_POINTS:
         # log sigma = log K + (1/2) log(tau / 3): the line's value at tau = 3 s is K.
         k_value = float(np.exp(np.mean(ld[walk] - 0.5 * (lt[walk] - math.log(3.0)))))
         k_range = (float(tau[walk].min()), float(tau[walk].max()))
 
     b_value, b_tau = None, None
-    i = int(np.argmin(dev))
-    if i > 0 and seg[i - 1] >= -0.5 + FLOOR_RISE:
+    # Floor candidates: points the curve arrives at flattened (not on a -1/2 descent).
+    flat = np.concatenate([[False], seg >= -0.5 + FLOOR_RISE])
+    if flat.any():
+        i = int(np.flatnonzero(flat)[np.argmin(dev[flat])])
         b_value = float(dev[i] / BIAS_INSTABILITY_FACTOR)
         b_tau = float(tau[i])
     return NoiseFit(n_value, b_value, k_value, n_range, b_tau, k_range)
