@@ -293,17 +293,20 @@ def test_recording_replays_with_its_operating_point_from_each_source(tmp_path: P
     nodes: list[Proc] = []
     try:
         pub = node.create_publisher(ParameterEvent, "/parameter_events", 10)
-        deadline = time.monotonic() + DEADLINE_S
-        while time.monotonic() < deadline:
-            pub.publish(event)
-            ex.spin_once(timeout_sec=0.2)
-            prog = rec.progress()
-            if prog is not None and prog[0] >= 3:
-                break
-        assert rec.progress() and rec.progress()[0] >= 3, rec.lines[-5:]
+
+        def publish_for(seconds: float, until: Callable[[], bool] = lambda: False) -> None:
+            end = time.monotonic() + seconds
+            while time.monotonic() < end and not until():
+                pub.publish(event)
+                ex.spin_once(timeout_sec=0.1)
+
+        # Long enough for discovery to match the probe and the recorder, then on while
+        # gyro_sim starts (same values: no change), until its frequencies are recorded.
+        publish_for(3.0)
         args = [*GYRO_ARGS, "-p", "vdc_sense:=7.0"]
         nodes.append(Proc([_script("gyro_sim"), "--ros-args", *args], domain, tmp_path / "g.log"))
         nodes.append(Proc([_script("rate_estimator")], domain, tmp_path / "e.log"))
+        publish_for(DEADLINE_S, lambda: (rec.progress() or (0, 0, 0))[2] >= 3)
         rec.wait_for(_recorded_enough(rec, 800), "5 topics and 800 messages recorded")
         code, _ = rec.stop(signal.SIGINT)
         assert code == 0, rec.lines[-5:]
