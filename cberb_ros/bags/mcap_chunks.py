@@ -314,10 +314,15 @@ def payload_rows(data: bytes, starts: IntArray, sizes: IntArray) -> Payloads:
         u8 = np.frombuffer(data, np.uint8)
         if n > 1:
             stride = int(starts[1] - starts[0])
-            if stride >= size and np.all(np.diff(starts) == stride):
+            first = int(starts[0])
+            if (
+                stride >= size
+                and first + stride * (n - 1) + size <= len(data)
+                and (np.diff(starts) == stride).all()
+            ):
                 # Equally spaced records (one channel written in a run): a strided view.
-                view = np.lib.stride_tricks.as_strided(
-                    u8[int(starts[0]) :], shape=(n, size), strides=(stride, 1), writeable=False
+                view = np.ndarray(
+                    (n, size), np.uint8, buffer=data, offset=first, strides=(stride, 1)
                 )
                 return np.array(view)
         return u8[starts[:, None] + np.arange(size)]
@@ -348,11 +353,60 @@ def chunk_records(
     return _walk(data, agreed=not index)
 
 
+_HEAD_DTYPE = np.dtype(
+    {
+        "names": ["op", "length", "channel", "log"],
+        "formats": ["u1", "<u8", "<u2", "<u8"],
+        "offsets": [0, 1, 9, 15],
+        "itemsize": MESSAGE_HEAD,
+    }
+)
+
+
+def _run_of_one_channel(
+    data: bytes, cid: int, entries: npt.NDArray[np.uint64]
+) -> ChunkRecords | None:
+    """The common chunk: one channel's equal records back to back (None: not that).
+
+    Read as a strided view of record heads: every head at k * stride must be a Message of
+    that channel, ``stride`` long, with the index's log time; together they then tile the
+    chunk exactly, whatever offsets the index gave.
+    """
+    n = int(entries.shape[0])
+    if n < 2 or entries[0, 1] != 0:
+        return None
+    stride = int(entries[1, 1])
+    if stride < MESSAGE_HEAD or stride * n != len(data):
+        return None
+    heads = np.ndarray((n,), _HEAD_DTYPE, buffer=data, offset=0, strides=(stride,))
+    logs = entries[:, 0]
+    bad = (
+        (heads["op"] != Opcode.MESSAGE)
+        | (heads["length"] != stride - 9)
+        | (heads["channel"] != cid)
+        | (heads["log"] != logs)
+    )
+    if bad.any():
+        return None
+    log = logs.astype(np.int64)
+    o = np.arange(0, stride * n, stride, dtype=np.int64)
+    if (log[1:] < log[:-1]).any():
+        k = np.argsort(log, kind="stable")
+        log, o = log[k], o[k]
+    out = ChunkRecords(data)
+    out.messages[cid] = ChannelSlice(log, o, np.full(n, stride - MESSAGE_HEAD, np.int64))
+    return out
+
+
 def _by_index(data: bytes, index: Mapping[int, npt.NDArray[np.uint64]]) -> ChunkRecords | None:
     """Records located through the index, or None when the index disagrees with them."""
     parts = [(cid, e) for cid, e in index.items() if e.size]
     if not parts:
         return None
+    if len(parts) == 1:
+        quick = _run_of_one_channel(data, *parts[0])
+        if quick is not None:
+            return quick
     offs = np.concatenate([e[:, 1] for _, e in parts]).astype(np.int64)
     logs = np.concatenate([e[:, 0] for _, e in parts]).astype(np.int64)
     cids = np.concatenate([np.full(e.shape[0], c, np.int64) for c, e in parts])

@@ -237,6 +237,11 @@ __all__ = [
 # the whole record (up to the order of floating-point sums); the tests hold them together.
 
 
+def _dot(a: FloatArray, b: FloatArray) -> float:
+    """Inner product without BLAS: a threaded BLAS costs milliseconds a call on a busy host."""
+    return float(np.einsum("i,i->", a, b))
+
+
 class ErrorAccumulator:
     """:func:`error_stats` over blocks (Chan et al.'s pairwise update of means and co-moments)."""
 
@@ -258,7 +263,7 @@ class ErrorAccumulator:
         e = x - r
         mean_e, mean_r, mean_x = float(e.mean()), float(r.mean()), float(x.mean())
         ec, rc, xc = e - mean_e, r - mean_r, x - mean_x
-        m2_e, m2_r, c_rx = float(np.dot(ec, ec)), float(np.dot(rc, rc)), float(np.dot(rc, xc))
+        m2_e, m2_r, c_rx = _dot(ec, ec), _dot(rc, rc), _dot(rc, xc)
         na, n = self.n, self.n + nb
         de, dr, dx = mean_e - self._mean_e, mean_r - self._mean_r, mean_x - self._mean_x
         f = na * nb / n
@@ -269,7 +274,7 @@ class ErrorAccumulator:
         self._mean_r += dr * nb / n
         self._mean_x += dx * nb / n
         self.n = n
-        self._sum_e2 += float(np.dot(e, e))
+        self._sum_e2 += _dot(e, e)
         self._max_abs = max(self._max_abs, float(np.abs(e).max()))
         self._max_ref = max(self._max_ref, float(np.abs(r).max()))
 
@@ -337,8 +342,8 @@ class LagAccumulator:
             )
         self._tail_c = ext[-self.k :]
         self.n += b
-        self._e2 += float(np.dot(e, e))
-        self._c2 += float(np.dot(c, c))
+        self._e2 += _dot(e, e)
+        self._c2 += _dot(c, c)
         self._c_min = min(self._c_min, float(c.min()))
         self._c_max = max(self._c_max, float(c.max()))
         self._c_absmax = max(self._c_absmax, float(np.abs(c).max()))

@@ -233,7 +233,8 @@ def _adev_in_place(y: FloatArray, rate_hz: float) -> AllanCurve:
         for a in range(0, count, _SLICE):
             b = min(count, a + _SLICE)
             d = x[a + 2 * m : b + 2 * m] - 2.0 * x[a + m : b + m] + x[a:b]
-            total += float(np.dot(d, d))
+            # einsum, not np.dot: a threaded BLAS costs milliseconds a call on a busy host.
+            total += float(np.einsum("i,i->", d, d))
         devs.append(math.sqrt(total / (2.0 * count)) / (m * tau0))
         taus.append(m * tau0)
         counts.append(count)
