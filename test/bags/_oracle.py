@@ -192,8 +192,10 @@ def expect(fmap: FileMap, changed: set[int], cut: int, damaged: bytes) -> Expect
     touched_defs = any(touched(changed, lo, hi) or hi > cut for lo, hi in defs)
     # Without a CRC or a copy to hold them against, the header's strings, the metadata
     # records' text and (when the summary is gone) the schemas and channels can change
-    # unnoticed.
+    # unnoticed; so can a compressed chunk whose records decompress as they were.
     silent = [fmap.header_body, *fmap.metadata_bodies] + ([] if summary_ok else defs)
+    # A change inside a compressed chunk that leaves its output (and so its CRC) as it was.
+    silent += [(c.data_start, c.end) for c in fmap.chunks if still_checks(damaged, c)]
     hidden = all(any(lo <= b < hi for lo, hi in silent) for b in changed)
     detectable = cut < fmap.size or not hidden
     return Expectation(must, may, touched_defs or not summary_ok, detectable)

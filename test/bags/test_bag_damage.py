@@ -330,6 +330,7 @@ def test_random_damage(
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(3600)  # 1500 cases of a quarter of a second each
 @pytest.mark.parametrize("name", ["ours", "rosbag2-zstd"])
 @LONG
 @given(damage=damages(SIZE))
