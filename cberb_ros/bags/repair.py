@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import re
 import struct
 from collections import defaultdict
 from collections.abc import Mapping
@@ -228,10 +229,28 @@ _QOS_KEYS = frozenset(
 )
 
 
+# Scalars of a rosbag2 QoS profile as rosbag2 writes them: YAML 1.1 and 1.2 readers (PyYAML,
+# ruamel) must read the same value, so no sexagesimal or other exotic spellings.
+_QOS_SCALAR = re.compile(r"^\s*(?:- )?\s*([a-z_]+):\s*(\S*)\s*$")
+_QOS_NUMBER_KEYS = frozenset(("depth", "sec", "nsec"))
+
+
 def _qos_text_ok(text: str) -> bool:
     """Whether channel metadata's ``offered_qos_profiles`` is what rosbag2 readers expect."""
     if not text.strip():
         return True
+    for line in text.splitlines():
+        m = _QOS_SCALAR.match(line)
+        if m is None:
+            return False
+        key, value = m.groups()
+        if key in _QOS_NUMBER_KEYS and not re.fullmatch(r"-?\d+", value):
+            return False
+        if key == "avoid_ros_namespace_conventions" and value not in ("true", "false"):
+            return False
+        # Enum names (version 9) or their numbers (rosbag2 before version 9).
+        if key not in _QOS_NUMBER_KEYS and value and not re.fullmatch(r"[a-z_]+|\d+", value):
+            return False
     try:
         value = yaml.safe_load(text)
         parse_qos(value)

@@ -81,7 +81,10 @@ def still_checks(damaged: bytes, c: ChunkMap) -> bool:
     """Whether a damaged copy of chunk ``c`` still decompresses and matches its CRC."""
     if c.end > len(damaged) or not c.crc:
         return False
-    got = _chunk_messages(damaged, c.start, c.end)
+    try:
+        got = _chunk_messages(damaged, c.start, c.end)
+    except (struct.error, ValueError):  # its header fields no longer fit the record
+        return False
     return got is not None and got[0] == c.messages
 
 
