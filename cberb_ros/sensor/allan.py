@@ -199,30 +199,31 @@ def overlapping_adev(rate: npt.ArrayLike, rate_hz: float) -> AllanCurve:
     Raises:
         ValueError: Fewer than 3 finite samples, or a rate that is not positive.
     """
-    y = np.array(rate, dtype=np.float64)  # a copy: the phase is built in it
+    y = np.asarray(rate, dtype=np.float64)
     y = y[np.isfinite(y)]
-    return _adev_in_place(y, rate_hz)
+    buf = np.empty(y.size + 1, np.float64)
+    buf[1:] = y
+    return _adev_in_place(buf, rate_hz)
 
 
-def _adev_in_place(y: FloatArray, rate_hz: float) -> AllanCurve:
-    """The curve of ``y``, whose buffer is overwritten (one array of memory in all)."""
+def _adev_in_place(buf: FloatArray, rate_hz: float) -> AllanCurve:
+    """The curve of the rates in ``buf[1:]``; ``buf`` becomes their phase (no other copy)."""
     if not (math.isfinite(rate_hz) and rate_hz > 0):
         msg = f"rate_hz={rate_hz!r}; allowed: a finite rate > 0"
         raise ValueError(msg)
-    n = int(y.size)
+    n = int(buf.size) - 1
     if n < 3:
-        msg = f"{n} samples; the Allan deviation needs at least 3"
+        msg = f"{max(n, 0)} samples; the Allan deviation needs at least 3"
         raise ValueError(msg)
     tau0 = 1.0 / rate_hz
     # Phase x_0 = 0, x_k = tau0 * sum of the first k rates, the mean removed first (as
-    # allantools does, for precision): built in the rate's own buffer plus one element.
-    mean = float(np.mean(y))
-    y -= mean
-    x = np.empty(n + 1, np.float64)
-    x[0] = 0.0
-    np.cumsum(y, out=x[1:])
-    del y
-    x *= tau0
+    # allantools does, for precision), built where the rates are.
+    y = buf[1:]
+    y -= float(np.mean(y))
+    np.cumsum(y, out=y)
+    buf[0] = 0.0
+    buf *= tau0
+    x = buf
     ms = _octave_m(n + 1)
     taus, devs, counts = [], [], []
     for m in ms.tolist():
@@ -250,12 +251,15 @@ def _adev_in_place(y: FloatArray, rate_hz: float) -> AllanCurve:
 class AllanAccumulator:
     """A rate stream collected block by block (finite values only), then its Allan curve.
 
+    The values are kept one slot into the buffer, so that the curve builds the phase in
+    place: 8 bytes a sample in all.
+
     Args:
         capacity: Expected number of samples (the buffer grows beyond it when needed).
     """
 
     def __init__(self, capacity: int = 1 << 16) -> None:
-        self._data = np.empty(max(16, int(capacity)), np.float64)
+        self._data = np.empty(max(16, int(capacity)) + 1, np.float64)
         self._n = 0
 
     def __len__(self) -> int:
@@ -266,20 +270,21 @@ class AllanAccumulator:
         """Append the finite ones of ``values``."""
         v = np.asarray(values, dtype=np.float64)
         v = v[np.isfinite(v)]
-        need = self._n + v.size
+        need = self._n + v.size + 1
         if need > self._data.size:
             grown = np.empty(max(need, int(self._data.size * 1.5)), np.float64)
-            grown[: self._n] = self._data[: self._n]
+            grown[: self._n + 1] = self._data[: self._n + 1]
             self._data = grown
-        self._data[self._n : need] = v
-        self._n = need
+        self._data[self._n + 1 : need] = v
+        self._n += v.size
 
     def curve(self, rate_hz: float) -> AllanCurve | None:
         """The curve of what was collected (None below 8 samples); the buffer is used up."""
         if self._n < 8:
             return None
-        y, self._data, self._n = self._data[: self._n], np.empty(16), 0
-        return _adev_in_place(y, rate_hz)
+        buf, self._data, n = self._data, np.empty(17), self._n
+        self._n = 0
+        return _adev_in_place(buf[: n + 1], rate_hz)
 
 
 # --- the IEEE Std 952 fit -------------------------------------------------------------------
