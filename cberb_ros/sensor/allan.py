@@ -17,11 +17,12 @@
   - Bias instability B: the flat floor of the curve, sigma_min = sqrt(2 ln 2 / pi) B =
     0.664 B for a 1/f rate noise, so B = sigma_min / 0.664. The floor is the lowest of
     the points the curve arrives at flattened, by a segment of slope at least -1/2 +
-    ``FLOOR_RISE`` (a minimum that the -1/2 line still runs into is the end of the
-    record, not a floor).
+    ``FLOOR_RISE``, beyond the start of the -1/2 region (a minimum that the -1/2 line
+    still runs into is the end of the record, not a floor; below the -1/2 region the
+    curve flattens because the trackers' bandwidth correlates the noise).
   - Rate random walk K: sigma = K sqrt(tau / 3). A line of slope +1/2 is fitted through
     the points whose local slope lies within ``SLOPE_TOL`` of +1/2 (at least
-    ``MIN_REGION_POINTS``), and read at tau = 3 s.
+    ``MIN_REGION_POINTS``, beyond the start of the -1/2 region), and read at tau = 3 s.
     Units rad/s/sqrt(s), which is rad/s^2/sqrt(Hz), Kalibr's ``gyroscope_random_walk``.
 
   A term is None when the data shows no such region (a record too short for the floor
@@ -360,14 +361,20 @@ def fit_ieee952(curve: AllanCurve) -> NoiseFit:
 
     k_value, k_range = None, None
     walk = np.abs(local - 0.5) <= SLOPE_TOL
+    if n_range is not None:
+        walk &= tau > n_range[0]  # a random walk shows beyond the white noise, not before
     if np.count_nonzero(walk) >= MIN_REGION_POINTS:
         # log sigma = log K + (1/2) log(tau / 3): the line's value at tau = 3 s is K.
         k_value = float(np.exp(np.mean(ld[walk] - 0.5 * (lt[walk] - math.log(3.0)))))
         k_range = (float(tau[walk].min()), float(tau[walk].max()))
 
     b_value, b_tau = None, None
-    # Floor candidates: points the curve arrives at flattened (not on a -1/2 descent).
+    # Floor candidates: points the curve arrives at flattened (not on a -1/2 descent),
+    # beyond the start of the -1/2 region where there is one: below it the curve flattens
+    # for another reason (the trackers' bandwidth makes short-tau noise correlated).
     flat = np.concatenate([[False], seg >= -0.5 + FLOOR_RISE])
+    if n_range is not None:
+        flat &= tau > n_range[0]
     if flat.any():
         i = int(np.flatnonzero(flat)[np.argmin(dev[flat])])
         b_value = float(dev[i] / BIAS_INSTABILITY_FACTOR)
