@@ -3,10 +3,10 @@
 The rate is one axis of a ``sensor_msgs/msg/Imu`` topic: gyro_sim's own estimate
 (``rate_estimate``, else ``imu/data_raw``, found as replay finds them) or any IMU topic
 (``--topic``). Where the bag holds its truth, the analysis is of the rate error: the
-gyro's ``/spin_rate_cmd`` held from one command to the next, or the profile the bag's
-configuration names (its start fitted to the rate). The bag is read chunk by chunk; only
-the rate (error) itself is kept, 8 bytes a sample. :func:`kalibr_yaml` writes the
-``imu.yaml`` that Kalibr takes and ``allan_variance_ros`` writes.
+gyro's ``/spin_rate_applied`` (else ``/spin_rate_cmd``) held from one value to the next, or
+the profile the bag's configuration names (its start fitted to the rate). The bag is read
+chunk by chunk; only the rate (error) itself is kept, 8 bytes a sample. :func:`kalibr_yaml`
+writes the ``imu.yaml`` that Kalibr takes and ``allan_variance_ros`` writes.
 """
 
 from __future__ import annotations
@@ -139,10 +139,11 @@ def allan_bag(
         index = AXES.index(axis_name)
         counts = {t: i.message_count for t, i in reader.topics.items()}
         n_rate = counts[name]
-        cmd_topic = gyro.command if gyro is not None else None
+        cmd_topic = gyro.truth(counts) if gyro is not None else None
         cmd_count = counts.get(cmd_topic) if cmd_topic else None
         if config is not None:
-            mode, source = plan_command(config, cmd_count, profile_known=True)
+            applied = gyro is not None and cmd_topic == gyro.applied
+            mode, source = plan_command(config, cmd_count, profile_known=True, applied=applied)
         elif cmd_count:
             mode, source = "topic", str(cmd_topic)
         else:

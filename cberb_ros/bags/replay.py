@@ -6,9 +6,10 @@ point. It then compares:
 
 * the offline estimate with each recorded online estimate (``/rate_estimate`` and
   ``/imu/data_raw``, matched by header stamp): same code path, so they must be identical;
-* both with the commanded rate: ``/spin_rate_cmd`` held from one command to the next
-  (by header stamp), or else the bag's built-in profile, its start fitted to the estimate
-  (:mod:`cberb_ros.bags.replay_command`);
+* both with the true rate: ``/spin_rate_applied`` (what gyro_sim applied, sample by sample)
+  or, in a bag without it, ``/spin_rate_cmd`` held from one command to the next (by header
+  stamp), or else the bag's built-in profile, its start fitted to the estimate
+  (:mod:`cberb_ros.bags.replay_command`); ``command_source`` says which;
 * latencies from stamps, and the Allan deviation of the rate error with its IEEE Std 952
   terms (:mod:`cberb_ros.bags.replay_metrics`, :mod:`cberb_ros.sensor.allan`).
 
@@ -468,8 +469,14 @@ def replay_bag(
         invert = _Inversion(estimator)
         n_freq = counts[freq_topic]
 
-        cmd_count = counts.get(gyro.command) if gyro.command else None
-        mode, source = plan_command(config, cmd_count, profile_known=resolved.profile_known)
+        truth = gyro.truth(counts)
+        cmd_count = counts.get(truth) if truth else None
+        mode, source = plan_command(
+            config,
+            cmd_count,
+            profile_known=resolved.profile_known,
+            applied=truth is not None and truth == gyro.applied,
+        )
         t0_fit = None
         if mode == "fit":
             t0_fit = _fit_profile_start(reader, freq_topic, invert, config, n_freq)
@@ -486,8 +493,8 @@ def replay_bag(
             if found is not None:
                 roles[role] = Role(found, imu_rate_decoder(axis))
                 online_roles[role] = canonical
-        if mode == "topic" and gyro.command is not None:
-            roles["cmd"] = Role(gyro.command, command_decoder(axis))
+        if mode == "topic" and truth is not None:
+            roles["cmd"] = Role(truth, command_decoder(axis))
         present = {canonical: counts[roles[r].topic] for r, canonical in online_roles.items()}
         online_topic = next((t for t in ONLINE_TOPICS if present.get(t)), None)
         if online_topic is None:

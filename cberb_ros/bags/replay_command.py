@@ -1,10 +1,11 @@
 """The commanded rate a replay scores against, on the stamps of the frequencies.
 
-A bag with ``/spin_rate_cmd`` gives the command directly: each command holds until the next
-one (by header stamp). A live recording of a profile-driven gyro_sim has no command topic,
-so the bag's own profile stands in for it; the recording starts somewhere in the node's
-stream, so the profile's start is fitted to the offline estimate by least squares (which
-absorbs the tracker lag).
+A bag with ``/spin_rate_applied`` (gyro_sim's applied rate, on every sample's stamp: the
+truth, clamped to the stable range) gives it directly, and so does ``/spin_rate_cmd`` where
+the applied rate is missing (older bags): each value holds until the next (by header stamp).
+An older live recording of a profile-driven gyro_sim has neither topic, so the bag's own
+profile stands in; the recording starts somewhere in the node's stream, so the profile's
+start is fitted to the offline estimate by least squares (which absorbs the tracker lag).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import numpy.typing as npt
 from cberb_ros.bags.cdr import decode_vector3_stamped
 from cberb_ros.bags.config import GyroConfig
 from cberb_ros.bags.reader import RawMessages
-from cberb_ros.interfaces import NS_PER_S, SPIN_RATE_CMD
+from cberb_ros.interfaces import NS_PER_S, SPIN_RATE_APPLIED, SPIN_RATE_CMD
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -119,19 +120,22 @@ class CommandStream:
 
 
 def plan_command(
-    config: GyroConfig, commands: int | None, *, profile_known: bool
+    config: GyroConfig, commands: int | None, *, profile_known: bool, applied: bool = False
 ) -> tuple[str, str]:
     """How :class:`CommandStream` gets the command: ``(mode, command_source)``.
 
     Args:
         config: The bag's configuration.
-        commands: Messages on the command topic; None when the bag has no such topic.
+        commands: Messages on the truth topic (``GyroTopics.truth``); None when the bag
+            has no such topic.
         profile_known: As for :func:`commanded_rate`.
+        applied: The truth topic is the applied rate (``/spin_rate_applied``), not the
+            command.
 
     The mode ``fit`` means: the profile, its start fitted to the estimate first.
     """
     if commands:
-        return "topic", SPIN_RATE_CMD
+        return "topic", SPIN_RATE_APPLIED if applied else SPIN_RATE_CMD
     if not profile_known:
         return "none", "none"
     if config.source == "record" or commands is None:

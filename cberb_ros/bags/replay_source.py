@@ -2,9 +2,11 @@
 
 **Topics** are found by type and name, so remapped and namespaced names work: the
 frequencies are the ``Vector3Stamped`` topic whose name ends in ``modal_frequencies`` (or,
-when none does, the one ``Vector3Stamped`` topic that is not a command); its namespace
-then picks the command (``spin_rate_cmd``), ``rate_estimate`` and gyro_sim's own ``Imu``
-(``imu/data_raw``, or the one other ``Imu`` topic: a remapped ``/imu/data``). ``--topics``
+when none does, the one ``Vector3Stamped`` topic that is not a command or an applied rate);
+its namespace then picks the command (``spin_rate_cmd``), the applied rate
+(``spin_rate_applied``: the truth gyro_sim applied, preferred over the command where it has
+messages), ``rate_estimate`` and gyro_sim's own ``Imu`` (``imu/data_raw``, or the one other
+``Imu`` topic: a remapped ``/imu/data``). ``--topics``
 restricts the search when a bag holds several gyros.
 
 **The operating point** comes from the first of: the bag's ``custom_data``
@@ -35,6 +37,7 @@ from cberb_ros.interfaces import (
     IMU_DATA_RAW,
     MODAL_FREQUENCIES,
     RATE_ESTIMATE,
+    SPIN_RATE_APPLIED,
     SPIN_RATE_CMD,
     TOPIC_TYPES,
     VECTOR3_STAMPED,
@@ -64,11 +67,20 @@ class GyroTopics:
     imu: str | None = None
     diagnostics: str | None = None
     parameter_events: str | None = None
+    applied: str | None = None
+
+    def truth(self, counts: Mapping[str, int]) -> str | None:
+        """The topic of the rate to score against: the applied rate where it has messages
+        (the truth the model was given, clamped), else the command topic (None: neither)."""
+        if self.applied is not None and counts.get(self.applied):
+            return self.applied
+        return self.command
 
     def by_role(self) -> dict[str, str | None]:
         """Found topic per canonical gyro topic name (``/modal_frequencies`` ...)."""
         return {
             SPIN_RATE_CMD: self.command,
+            SPIN_RATE_APPLIED: self.applied,
             MODAL_FREQUENCIES: self.frequencies,
             IMU_DATA_RAW: self.imu,
             RATE_ESTIMATE: self.rate_estimate,
@@ -119,7 +131,11 @@ def find_gyro_topics(
     vectors = [t for t in names if topics[t].msgtype == VECTOR3_STAMPED]
     by_name = [t for t in vectors if _leaf_matches(t, "modal_frequencies")]
     if not by_name:
-        by_name = [t for t in vectors if not _leaf_matches(t, "spin_rate_cmd")]
+        by_name = [
+            t
+            for t in vectors
+            if not (_leaf_matches(t, "spin_rate_cmd") or _leaf_matches(t, "spin_rate_applied"))
+        ]
     if not by_name:
         missing = [t for t in TOPIC_TYPES if not any(_leaf_matches(n, leaves[t]) for n in names)]
         msg = (
@@ -138,6 +154,7 @@ def find_gyro_topics(
     ns = ns or (freq.rsplit("/", 1)[0] + "/")
     imus = [t for t in names if topics[t].msgtype == IMU]
     commands = [t for t in vectors if _leaf_matches(t, "spin_rate_cmd")]
+    applied = [t for t in vectors if _leaf_matches(t, "spin_rate_applied")]
     estimates = [t for t in imus if _leaf_matches(t, "rate_estimate")]
     raw = [t for t in imus if _leaf_matches(t, "imu/data_raw")]
     if not raw:
@@ -146,6 +163,7 @@ def find_gyro_topics(
         # Roles --topics leaves open: the gyro's own names in its namespace.
         for found, leaf, msgtype in (
             (commands, "spin_rate_cmd", VECTOR3_STAMPED),
+            (applied, "spin_rate_applied", VECTOR3_STAMPED),
             (estimates, "rate_estimate", IMU),
             (raw, "imu/data_raw", IMU),
         ):
@@ -162,6 +180,7 @@ def find_gyro_topics(
         imu=_pick(raw, ns + "imu/data_raw"),
         diagnostics=_pick(diags, DIAGNOSTICS),
         parameter_events=_pick(events, PARAMETER_EVENTS),
+        applied=_pick(applied, ns + "spin_rate_applied"),
     )
 
 

@@ -249,13 +249,26 @@ class GyroSimNode(ConfiguredNode):
         if nxt is None or now < nxt - self._period or now - nxt > _MAX_CATCH_UP_NS:
             if nxt is not None:
                 self._totals["resyncs"] += 1
-            nxt = now
+            nxt = self._scheduled_ns(now)
         # Samples sit on a regular grid of the node clock; a late tick publishes the ones it
         # owes (like an IMU driver draining its FIFO), so the record has no gaps.
         while nxt <= now:
             self._publish_sample(nxt)
             nxt += self._period
         self._next_ns = nxt
+
+    def _scheduled_ns(self, now_ns: int) -> int:
+        """When the timer was due for the call running now (at most ``now_ns``).
+
+        The grid starts on the timer's own schedule rather than at the callback's ``now``:
+        a grid a callback latency after the schedule leaves a sample to the next tick, a
+        whole period late, whenever a tick runs with less latency than the first one did.
+        ``now_ns`` is read before the timer, so the estimate errs early, never late.
+        """
+        until = self._timer.time_until_next_call()
+        if until is None:
+            return now_ns
+        return min(now_ns, now_ns + int(until) - self._period)
 
     def _publish_sample(self, stamp_ns: int) -> None:
         s = self._sim.step(self._rate_at(stamp_ns))

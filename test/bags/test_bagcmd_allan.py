@@ -112,7 +112,7 @@ def test_gyro_bag_report_plot_and_replay_agree(
     assert code == 0, err
     report = json.loads(out)
     assert report["topic"] == "/rate_estimate" and report["axis"] == "x"
-    assert report["of"] == "rate error against /spin_rate_cmd"
+    assert report["of"] == "rate error against /spin_rate_applied"
     assert report["samples"] == 60_000 and report["damaged"] is None
     assert report["arw_rad_s_per_sqrt_hz"] > 0 and report["grade"] in ("rate", "tactical")
     assert plot.read_bytes()[:4] == b"\x89PNG" and plot.stat().st_size > 10_000

@@ -83,7 +83,7 @@ def test_replay_json_keys_identity_and_metrics(
     assert out["operating_point_from"] == "custom_data" and out["damaged"] is None
     assert plot.stat().st_size > 10_000 and plot.read_bytes()[:4] == b"\x89PNG"
     assert out["samples"] == out["valid_samples"] == 8000
-    assert out["online_topic"] == "/rate_estimate" and out["command_source"] == "/spin_rate_cmd"
+    assert out["online_topic"] == "/rate_estimate" and out["command_source"] == "/spin_rate_applied"
     for topic in ("/rate_estimate", "/imu/data_raw"):
         agree = out["offline_vs_online"][topic]
         assert agree["identical"] and agree["matched"] == 8000 and agree["max_abs_diff_rad_s"] == 0
@@ -119,7 +119,7 @@ def test_truncated_bag_replays_what_survives(
     bag = tmp_path / "cut"
     shutil.copytree(sine_bag, bag)
     mcap = bag / "sine_0.mcap"
-    mcap.write_bytes(mcap.read_bytes()[: int(mcap.stat().st_size * 0.6)])
+    mcap.write_bytes(mcap.read_bytes()[: int(mcap.stat().st_size * 0.5)])
     out, err = replay_json(capsys, str(bag))
     assert out["truncated"] and len(out["truncation"]) == 1
     assert 0 < out["samples"] < 8000
@@ -191,3 +191,40 @@ def test_error_stats_and_lag_against_closed_forms() -> None:
     delayed = 2.0 * np.sin(2 * np.pi * (t - 0.0123))
     assert tracking_lag_s(ref, delayed, 1e-3) == pytest.approx(0.0123, abs=2e-4)
     assert tracking_lag_s(np.ones(100), np.ones(100), 1e-3) is None
+
+
+def test_replay_scores_against_the_applied_rate_where_the_bag_has_it(tmp_path: Path) -> None:
+    """Beyond the stable range /spin_rate_cmd holds 1e6 rad/s while the sensor was given the
+    clamp: replay scores against /spin_rate_applied (the truth the bag carries), not the
+    command; a bag without it (made before the topic existed) falls back to the command."""
+    config = GyroConfig(
+        profile=RateProfile("constant", 1e6),
+        publish_rate=200.0,
+        seed=2,
+        noise=NoiseSettings(enabled=False),
+    )
+    simulate_bag(tmp_path / "clamped", config, duration_s=2.0)
+    result = replay_bag(tmp_path / "clamped", allan=False)
+    assert result.command_source == "/spin_rate_applied"
+    top = result.as_dict()["operating_point"]["max_rate_rad_s"]
+    assert result.metrics["command_clamped_samples"] == 0  # the truth is clamped already
+    e = result.metrics["errors"]["offline"]
+    # The ideal sensor inverts the applied rate to rounding (relative 1e-9 of 9.2e4 rad/s).
+    assert e["n"] == 400 and e["max_abs_error_rad_s"] < 1e-9 * top, e
+    # Same bag without /spin_rate_applied: the held command, 1e6 rad/s, is what it scores.
+    from cberb_ros.bags import BagReader, BagWriter
+    from cberb_ros.interfaces import SPIN_RATE_APPLIED, TOPIC_TYPES
+
+    with BagReader(tmp_path / "clamped") as reader:
+        custom = reader.read_custom_data()
+        raw = reader.read_messages([t for t in reader.topics if t != SPIN_RATE_APPLIED])
+    with BagWriter(tmp_path / "older") as bag:
+        for key, value in custom.items():
+            bag.set_custom_data(key, value)
+        for topic, msgs in raw.items():
+            bag.add_topic(topic, TOPIC_TYPES[topic])
+            bag.write_many(topic, msgs.log_time_ns, msgs.payloads)
+    older = replay_bag(tmp_path / "older", allan=False)
+    assert older.command_source == "/spin_rate_cmd"
+    assert older.metrics["command_clamped_samples"] == 400
+    assert older.metrics["errors"]["offline"]["bias_rad_s"] == pytest.approx(top - 1e6, rel=1e-9)
