@@ -324,7 +324,14 @@ class GyroSimNode(ConfiguredNode):
             timeout_s = float(self.config["truth_timeout_s"])
             stale = age_s > timeout_s
             if stale:
-                held = f"holding {self._command:g} rad/s" if self._have_command else source
+                if self._have_command:
+                    held = f"holding {self._command:g} rad/s"
+                elif self._profile.kind != "none":
+                    held = f"profile {self._profile.kind} drives"
+                else:
+                    held = "rate 0"
+                if not self._truth_received:
+                    held = "none received yet; " + held
                 note = f"no {self._input_topic} for {age_s:.3g} s (timeout {timeout_s:g} s); {held}"
                 warnings.append(note)
                 if not self._truth_stale:

@@ -269,7 +269,7 @@ def diagnose(
         notes.append(f"bias within {margin:.2%} of pull-in")
     if dropped_commands:
         level = max(level, DiagnosticLevel.WARN)
-        notes.append(f"{dropped_commands} non-finite command(s) dropped")
+        notes.append(f"{dropped_commands} non-finite input message(s) dropped")
     if invalid_estimates:
         level = max(level, DiagnosticLevel.WARN)
         notes.append(f"{invalid_estimates} frequency pair(s) no rate produces")

@@ -114,10 +114,11 @@ def ros() -> Iterator[Ros]:
         r.close()
 
 
-def _status(msgs: list[DiagnosticArray]) -> DiagnosticStatus | None:
+def _status(msgs: list[DiagnosticArray], ns: str) -> DiagnosticStatus | None:
+    """The latest status of the gyro_sim in namespace ``ns``."""
     for m in reversed(msgs):
         for s in m.status:
-            if "gyro_sim" in s.name:
+            if s.name.startswith(f"{ns}/gyro_sim:"):
                 return s
     return None
 
@@ -217,11 +218,11 @@ def test_imu_truth_on_simulated_time_within_one_period(ros: Ros) -> None:
         advance(t)
 
     def silent() -> bool:
-        s = _status(diag)
+        s = _status(diag, ros.ns)
         return s is not None and s.level == DiagnosticStatus.WARN and "no truth/imu" in s.message
 
-    assert ros.spin_until(silent, 5.0), _status(diag)
-    values = _values(_status(diag))
+    assert ros.spin_until(silent, 5.0), _status(diag, ros.ns)
+    values = _values(_status(diag, ros.ns))
     assert values["input"] == "imu" and values["rate_source"] == "truth/imu"
     assert float(values["truth_age_s"]) > 0.5 and int(values["truth_messages"]) >= 3
     assert all(m.vector.z == 3.0 for m in applied[-100:])
@@ -264,10 +265,10 @@ def test_odometry_truth_in_the_child_frame_bad_truth_dropped_and_clamped(ros: Ro
     assert all(math.isfinite(m.angular_velocity.y) for m in imu)
 
     def dropped() -> bool:
-        return int(_values(_status(diag)).get("dropped_truth_total", "0")) >= 4
+        return int(_values(_status(diag, ros.ns)).get("dropped_truth_total", "0")) >= 4
 
     assert ros.spin_until(dropped, 5.0)
-    s = _status(diag)
+    s = _status(diag, ros.ns)
     assert s is not None and s.level >= DiagnosticStatus.WARN
 
     odom.twist.twist.angular.y = -1e6
@@ -280,11 +281,11 @@ def test_odometry_truth_in_the_child_frame_bad_truth_dropped_and_clamped(ros: Ro
     ros.keep_publishing(pub, None)
 
     def silent() -> bool:
-        s = _status(diag)
+        s = _status(diag, ros.ns)
         return s is not None and "no truth/odom" in s.message
 
     assert ros.spin_until(silent, 5.0)
-    assert _status(diag).level >= DiagnosticStatus.WARN  # type: ignore[union-attr]
+    assert _status(diag, ros.ns).level >= DiagnosticStatus.WARN  # type: ignore[union-attr]
     assert settled(-top)
 
 
@@ -293,13 +294,25 @@ def test_input_is_read_only_checked_and_the_profile_drives_until_truth(ros: Ros)
         ros.gyro_sim(input="gazebo")
     with pytest.raises(StartupError, match="truth_timeout_s"):
         ros.gyro_sim(truth_timeout_s=0.0)
-    ros.gyro_sim(noise=False, input="imu", profile="constant", profile_amplitude=2.0)
+    ros.gyro_sim(
+        noise=False, input="imu", profile="constant", profile_amplitude=2.0, truth_timeout_s=0.2
+    )
     imu = ros.collect(Imu, "imu/data_raw")
     diag = ros.collect(DiagnosticArray, "/diagnostics")
     assert ros.spin_until(
         lambda: len(imu) > 5 and imu[-1].angular_velocity.x == pytest.approx(2.0, rel=1e-6)
     )
-    assert ros.spin_until(lambda: _values(_status(diag)).get("rate_source") == "profile constant")
+    assert ros.spin_until(
+        lambda: _values(_status(diag, ros.ns)).get("rate_source") == "profile constant"
+    )
+    # No truth yet: the silence counts from the first sample; the profile drives meanwhile.
+    assert ros.spin_until(
+        lambda: (
+            "no truth/imu for" in getattr(_status(diag, ros.ns), "message", "")
+            and "none received yet; profile constant drives" in _status(diag, ros.ns).message
+        )  # type: ignore[union-attr]
+    )
+    assert _values(_status(diag, ros.ns))["truth_age_s"] == "nan"
     # No command input: a spin_rate_cmd is not listened to.
     cmd = ros.probe.create_publisher(Vector3Stamped, "spin_rate_cmd", 10)
     c = Vector3Stamped()
@@ -311,6 +324,11 @@ def test_input_is_read_only_checked_and_the_profile_drives_until_truth(ros: Ros)
     pub = ros.probe.create_publisher(Imu, "truth/imu", qos_profile_sensor_data)
     ros.keep_publishing(pub, _imu(0.5, 0.0, 0.0, (0.0, 0.0, 9.81)))
     assert ros.spin_until(lambda: imu[-1].angular_velocity.x == pytest.approx(0.5, rel=1e-6))
+    # Truth every 50 ms, within the 0.2 s timeout: the warning clears.
+    n = len(diag)
+    assert ros.spin_until(
+        lambda: len(diag) > n + 1 and _status(diag, ros.ns).level == DiagnosticStatus.OK  # type: ignore[union-attr]
+    ), _status(diag, ros.ns)
     # `input` is read-only: a live change is refused with the reason, the node keeps going.
     client = ros.probe.create_client(SetParameters, f"{ros.ns}/gyro_sim/set_parameters")
     assert ros.spin_until(client.service_is_ready)
