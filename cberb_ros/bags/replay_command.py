@@ -2,8 +2,8 @@
 
 A bag with ``/spin_rate_applied`` (gyro_sim's applied rate, on every sample's stamp: the
 truth, clamped to the stable range) gives it directly, and so does ``/spin_rate_cmd`` where
-the applied rate is missing (older bags): each value holds until the next (by header stamp).
-An older live recording of a profile-driven gyro_sim has neither topic, so the bag's own
+the applied rate is missing: each value holds until the next (by header stamp). A live
+recording of a profile-driven gyro_sim without the applied rate has neither, so the bag's own
 profile stands in; the recording starts somewhere in the node's stream, so the profile's
 start is fitted to the offline estimate by least squares (which absorbs the tracker lag).
 """
