@@ -51,6 +51,7 @@ class AllanReport:
     truncated: bool = False
     damage: tuple[Damage, ...] = ()
     notes: tuple[str, ...] = field(default=())
+    budget: dict[str, Any] | None = None
 
     def as_dict(self) -> dict[str, Any]:
         """The JSON keys (see docs/bags.md)."""
@@ -67,7 +68,53 @@ class AllanReport:
         out.update(self.fit.as_dict())
         out["truncated"] = self.truncated
         out["damaged"] = damaged_summary(self.damage)
+        out["budget"] = self.budget
         return out
+
+
+def predicted_budget(config: GyroConfig) -> dict[str, Any] | None:
+    """The noise budget (``cberb budget``) of the configuration a bag was made with.
+
+    The budget holds at the profile's rate where that is a constant one away from zero,
+    else at the budget's default rate. None when the configuration's operating point or
+    amplitudes give no budget (the reason is the budget's own error).
+    """
+    from cberb_ros.model.errors import CberbError
+    from cberb_ros.sensor.budget import DEFAULT_RATE_RAD_S, MIN_RATE_RAD_S, budget
+    from cberb_ros.sensor.settings import (
+        noise_from,
+        operating_point_from,
+        temperature_from,
+        thermal_from,
+    )
+
+    profile = config.profile
+    rate = profile.offset_rad_s + profile.amplitude_rad_s
+    if profile.kind != "constant" or abs(rate) < MIN_RATE_RAD_S:
+        rate = DEFAULT_RATE_RAD_S
+    values = config.parameters()
+    try:
+        b = budget(
+            operating_point_from(values),
+            noise_from(values),
+            thermal=thermal_from(values),
+            temperature=temperature_from(values),
+            rate_rad_s=rate,
+        )
+    except (CberbError, ValueError):
+        return None
+    full = b.as_dict()
+    keys = (
+        "rate_rad_s",
+        "arw_rad_s_per_sqrt_hz",
+        "arw_deg_per_sqrt_h",
+        "bias_instability_rad_s",
+        "bias_instability_deg_per_h",
+        "rate_random_walk_rad_s_per_sqrt_s",
+        "dominant",
+        "grade",
+    )
+    return {k: full[k] for k in keys}
 
 
 def _choose_topic(reader: BagReader, topic: str | None) -> tuple[str, Any]:
@@ -208,6 +255,7 @@ def allan_bag(
         truncated=truncated,
         damage=damage,
         notes=notes,
+        budget=predicted_budget(config) if config is not None else None,
     )
 
 

@@ -273,8 +273,10 @@ def cmd_allan(args: argparse.Namespace) -> dict[str, Any]:
     out["plot"] = None
     if args.plot:
         title = f"{report.topic} ({report.axis})"
-        # The noise budget's prediction is drawn when one is passed (prediction=...).
-        out["plot"] = str(plot_allan(report.curve, report.fit, args.plot, title=title))
+        # The noise budget of the bag's configuration, dashed, where the bag carries one.
+        out["plot"] = str(
+            plot_allan(report.curve, report.fit, args.plot, prediction=report.budget, title=title)
+        )
     out["kalibr"] = str(write_kalibr(report, args.kalibr)) if args.kalibr else None
     if not args.json:
         return _allan_human(out)
@@ -297,6 +299,12 @@ def _allan_human(out: dict[str, Any]) -> dict[str, Any]:
         "rate random walk": f"{_fmt(out['rate_random_walk_rad_s_per_sqrt_s'])} rad/s/sqrt(s)",
         "grade": out["grade"] or "n/a",
     }
+    b = out["budget"]
+    if b is not None:
+        lines["budget (predicted)"] = (
+            f"N={_fmt(b['arw_rad_s_per_sqrt_hz'])} rad/s/sqrt(Hz), "
+            f"B={_fmt(b['bias_instability_rad_s'])} rad/s, grade {b['grade']}"
+        )
     for key in ("plot", "kalibr"):
         if out[key]:
             lines[key] = out[key]

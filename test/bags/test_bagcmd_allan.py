@@ -129,6 +129,26 @@ def test_gyro_bag_report_plot_and_replay_agree(
     assert code == 0 and "angle random walk" in out and len(out.splitlines()) < 12
 
 
+def test_gyro_bag_report_agrees_with_the_budget(
+    gyro_bag: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """`cberb allan` of a simulated bag reads back the ARW `cberb budget` predicts for it."""
+    code, out, err = _run(capsys, "allan", str(gyro_bag), "--json")
+    assert code == 0, err
+    report = json.loads(out)
+    code, out, err = _run(capsys, "budget", "--omega", "1.0", "--json")
+    assert code == 0, err
+    predicted = json.loads(out)
+    assert report["budget"]["rate_rad_s"] == 1.0
+    assert report["budget"]["arw_rad_s_per_sqrt_hz"] == pytest.approx(
+        predicted["arw_rad_s_per_sqrt_hz"], rel=1e-12
+    )
+    # 5 minutes at 200 Hz: the -1/2 slope read at 1 s within 10 % of the budget.
+    assert report["arw_rad_s_per_sqrt_hz"] == pytest.approx(
+        predicted["arw_rad_s_per_sqrt_hz"], rel=0.10
+    )
+
+
 def test_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     msgs = _imu_messages(100, 2)
     two = {**msgs, "/imu2": msgs["/imu/data"]}
