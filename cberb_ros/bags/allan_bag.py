@@ -24,15 +24,18 @@ from cberb_ros.bags.errors import BagError
 from cberb_ros.bags.mcap_records import Damage
 from cberb_ros.bags.payloads import Payloads
 from cberb_ros.bags.reader import BagReader
-from cberb_ros.bags.replay import DEFAULT_BLOCK_SAMPLES, command_decoder, damaged_summary
-from cberb_ros.bags.replay_command import CommandStream, fit_profile_t0, plan_command
+from cberb_ros.bags.replay import (
+    DEFAULT_BLOCK_SAMPLES,
+    command_decoder,
+    damaged_summary,
+    fit_profile_start,
+)
+from cberb_ros.bags.replay_command import CommandStream, plan_command
 from cberb_ros.bags.replay_metrics import IntArray, PeriodAccumulator
 from cberb_ros.bags.replay_source import find_gyro_topics
-from cberb_ros.bags.stream import Columns, GrowingArray, Role, StampAligner
+from cberb_ros.bags.stream import Columns, Role, StampAligner
 from cberb_ros.interfaces import AXES, IMU, NS_PER_S
 from cberb_ros.sensor.allan import AllanAccumulator, AllanCurve, NoiseFit, curve_dict, fit_ieee952
-
-_FIT_SAMPLES = 20_000
 
 
 @dataclass
@@ -197,7 +200,7 @@ def allan_bag(
         rate_decoder = _rate_decoder(index)
         t0 = None
         if mode == "fit" and config is not None:
-            t0 = _fit_start(reader, name, rate_decoder, config, n_rate)
+            t0 = fit_profile_start(reader, name, rate_decoder, config, n_rate)
             mode = "profile" if t0 is not None else "none"
         stream = CommandStream(config or GyroConfig(), mode, source, t0)
         roles = {"rate": Role(name, rate_decoder)}
@@ -265,26 +268,6 @@ def _rate_decoder(axis: int) -> Any:
         return {"stamp": batch.stamp_ns, "rate": np.array(batch.angular_velocity_rad_s[:, axis])}
 
     return decode
-
-
-def _fit_start(
-    reader: BagReader, topic: str, decode: Any, config: GyroConfig, n_expected: int
-) -> int | None:
-    """The profile's start fitted to the rate, on samples spread over the bag."""
-    stride = max(1, n_expected // _FIT_SAMPLES)
-    stamps, rates = GrowingArray(np.int64), GrowingArray(np.float64)
-    index = 0
-    for step in reader.iter_batches([topic]):
-        for batch in step.batches:
-            cols = decode(batch.payloads, batch.log_time_ns)
-            n = int(cols["stamp"].size)
-            take = (np.arange(index, index + n) % stride) == 0
-            stamps.extend(cols["stamp"][take])
-            rates.extend(cols["rate"][take])
-            index += n
-    if not len(stamps):
-        return None
-    return fit_profile_t0(config, stamps.values.copy(), rates.values.copy())
 
 
 def _bound_k(curve: AllanCurve) -> float:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cberb_ros.bags.errors import BagError
+from cberb_ros.bags.replay_plot import save_figure
 from cberb_ros.sensor.allan import BIAS_INSTABILITY_FACTOR, AllanCurve, NoiseFit
 
 Prediction = Mapping[str, float | None]
@@ -99,14 +99,7 @@ def plot_allan(
     lo, hi = float(curve.adev.min()), float(curve.adev.max())
     if math.isfinite(lo) and lo > 0:
         ax.set_ylim(lo / 3, hi * 3)
-    try:
-        fig.savefig(out, dpi=100)
-    except OSError as exc:
-        msg = f"{out}: cannot write the plot: {exc.strerror or exc}"
-        raise BagError(msg) from None
-    finally:
-        plt.close(fig)
-    return out
+    return save_figure(fig, out)
 
 
 __all__ = ["Prediction", "plot_allan"]

@@ -27,7 +27,7 @@ docs/bags.md; the plot is :func:`cberb_ros.bags.replay_plot.plot_replay`.
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -472,7 +472,7 @@ def replay_bag(
         mode, source = plan_command(config, cmd_count, profile_known=resolved.profile_known)
         t0_fit = None
         if mode == "fit":
-            t0_fit = _fit_profile_start(reader, freq_topic, invert, config, n_freq)
+            t0_fit = fit_profile_start(reader, freq_topic, invert, config, n_freq)
             mode = "profile" if t0_fit is not None else "none"
             source = source if t0_fit is not None else "none"
         command = CommandStream(config, mode, source, t0_fit)
@@ -555,10 +555,17 @@ def _duration_s(first: int | None, last: int | None) -> float:
     return float(last - first) / NS_PER_S
 
 
-def _fit_profile_start(
-    reader: BagReader, topic: str, invert: _Inversion, config: GyroConfig, n_expected: int
+def fit_profile_start(
+    reader: BagReader,
+    topic: str,
+    decode: Callable[[Payloads, IntArray], Columns],
+    config: GyroConfig,
+    n_expected: int,
 ) -> int | None:
     """The profile's start fitted to samples spread evenly over the bag (a first pass).
+
+    ``decode`` turns a batch of ``topic`` into columns ``stamp`` and ``rate`` (the offline
+    inversion of the frequencies, or one axis of an Imu).
 
     Every ``n_expected // 20000``-th sample is kept, so the fit sees the whole record in
     bounded memory, the same samples whether the bag is read in blocks or at once.
@@ -569,7 +576,7 @@ def _fit_profile_start(
     index = 0
     for step in reader.iter_batches([topic]):
         for batch in step.batches:
-            cols = invert(batch.payloads, batch.log_time_ns)
+            cols = decode(batch.payloads, batch.log_time_ns)
             n = int(cols["stamp"].size)
             take = (np.arange(index, index + n) % stride) == 0
             stamps.extend(cols["stamp"][take])
@@ -590,6 +597,7 @@ __all__ = [
     "command_decoder",
     "damaged_summary",
     "error_stats",
+    "fit_profile_start",
     "fit_profile_t0",
     "imu_rate_decoder",
     "plot_replay",

@@ -175,6 +175,17 @@ def plot_replay(result: ReplayResult, out: str | Path) -> Path:
     ax.set_xlabel("averaging time tau (s)")
     ax.set_ylabel("Allan deviation of rate error (rad/s)")
     ax.grid(True, which="both", alpha=0.3)
+    return save_figure(fig, out)
+
+
+def save_figure(fig: Any, out: Path) -> Path:
+    """Write ``fig`` as PNG and close it.
+
+    Raises:
+        BagError: The file cannot be written.
+    """
+    import matplotlib.pyplot as plt
+
     try:
         fig.savefig(out, dpi=100)
     except OSError as exc:
@@ -185,4 +196,4 @@ def plot_replay(result: ReplayResult, out: str | Path) -> Path:
     return out
 
 
-__all__ = ["MAX_POINTS", "PlotData", "plot_replay"]
+__all__ = ["MAX_POINTS", "PlotData", "plot_replay", "save_figure"]
