@@ -24,15 +24,18 @@ from cberb_ros.bags.errors import BagError
 from cberb_ros.bags.mcap_records import Damage
 from cberb_ros.bags.payloads import Payloads
 from cberb_ros.bags.reader import BagReader
-from cberb_ros.bags.replay import DEFAULT_BLOCK_SAMPLES, command_decoder, damaged_summary
-from cberb_ros.bags.replay_command import CommandStream, fit_profile_t0, plan_command
+from cberb_ros.bags.replay import (
+    DEFAULT_BLOCK_SAMPLES,
+    command_decoder,
+    damaged_summary,
+    fit_profile_start,
+)
+from cberb_ros.bags.replay_command import CommandStream, plan_command
 from cberb_ros.bags.replay_metrics import IntArray, PeriodAccumulator
 from cberb_ros.bags.replay_source import find_gyro_topics
-from cberb_ros.bags.stream import Columns, GrowingArray, Role, StampAligner
+from cberb_ros.bags.stream import Columns, Role, StampAligner
 from cberb_ros.interfaces import AXES, IMU, NS_PER_S
 from cberb_ros.sensor.allan import AllanAccumulator, AllanCurve, NoiseFit, curve_dict, fit_ieee952
-
-_FIT_SAMPLES = 20_000
 
 
 @dataclass
@@ -51,6 +54,7 @@ class AllanReport:
     truncated: bool = False
     damage: tuple[Damage, ...] = ()
     notes: tuple[str, ...] = field(default=())
+    budget: dict[str, Any] | None = None
 
     def as_dict(self) -> dict[str, Any]:
         """The JSON keys (see docs/bags.md)."""
@@ -67,7 +71,53 @@ class AllanReport:
         out.update(self.fit.as_dict())
         out["truncated"] = self.truncated
         out["damaged"] = damaged_summary(self.damage)
+        out["budget"] = self.budget
         return out
+
+
+def predicted_budget(config: GyroConfig) -> dict[str, Any] | None:
+    """The noise budget (``cberb budget``) of the configuration a bag was made with.
+
+    The budget holds at the profile's rate where that is a constant one away from zero,
+    else at the budget's default rate. None when the configuration's operating point or
+    amplitudes give no budget (the reason is the budget's own error).
+    """
+    from cberb_ros.model.errors import CberbError
+    from cberb_ros.sensor.budget import DEFAULT_RATE_RAD_S, MIN_RATE_RAD_S, budget
+    from cberb_ros.sensor.settings import (
+        noise_from,
+        operating_point_from,
+        temperature_from,
+        thermal_from,
+    )
+
+    profile = config.profile
+    rate = profile.offset_rad_s + profile.amplitude_rad_s
+    if profile.kind != "constant" or abs(rate) < MIN_RATE_RAD_S:
+        rate = DEFAULT_RATE_RAD_S
+    values = config.parameters()
+    try:
+        b = budget(
+            operating_point_from(values),
+            noise_from(values),
+            thermal=thermal_from(values),
+            temperature=temperature_from(values),
+            rate_rad_s=rate,
+        )
+    except (CberbError, ValueError):
+        return None
+    full = b.as_dict()
+    keys = (
+        "rate_rad_s",
+        "arw_rad_s_per_sqrt_hz",
+        "arw_deg_per_sqrt_h",
+        "bias_instability_rad_s",
+        "bias_instability_deg_per_h",
+        "rate_random_walk_rad_s_per_sqrt_s",
+        "dominant",
+        "grade",
+    )
+    return {k: full[k] for k in keys}
 
 
 def _choose_topic(reader: BagReader, topic: str | None) -> tuple[str, Any]:
@@ -151,7 +201,7 @@ def allan_bag(
         rate_decoder = _rate_decoder(index)
         t0 = None
         if mode == "fit" and config is not None:
-            t0 = _fit_start(reader, name, rate_decoder, config, n_rate)
+            t0 = fit_profile_start(reader, name, rate_decoder, config, n_rate)
             mode = "profile" if t0 is not None else "none"
         stream = CommandStream(config or GyroConfig(), mode, source, t0)
         roles = {"rate": Role(name, rate_decoder)}
@@ -209,6 +259,7 @@ def allan_bag(
         truncated=truncated,
         damage=damage,
         notes=notes,
+        budget=predicted_budget(config) if config is not None else None,
     )
 
 
@@ -218,26 +269,6 @@ def _rate_decoder(axis: int) -> Any:
         return {"stamp": batch.stamp_ns, "rate": np.array(batch.angular_velocity_rad_s[:, axis])}
 
     return decode
-
-
-def _fit_start(
-    reader: BagReader, topic: str, decode: Any, config: GyroConfig, n_expected: int
-) -> int | None:
-    """The profile's start fitted to the rate, on samples spread over the bag."""
-    stride = max(1, n_expected // _FIT_SAMPLES)
-    stamps, rates = GrowingArray(np.int64), GrowingArray(np.float64)
-    index = 0
-    for step in reader.iter_batches([topic]):
-        for batch in step.batches:
-            cols = decode(batch.payloads, batch.log_time_ns)
-            n = int(cols["stamp"].size)
-            take = (np.arange(index, index + n) % stride) == 0
-            stamps.extend(cols["stamp"][take])
-            rates.extend(cols["rate"][take])
-            index += n
-    if not len(stamps):
-        return None
-    return fit_profile_t0(config, stamps.values.copy(), rates.values.copy())
 
 
 def _bound_k(curve: AllanCurve) -> float:
