@@ -20,6 +20,7 @@ __all__ = [
     "exact_compliance",
     "pull_in_voltage",
     "static_deflection",
+    "deflection_ratio",
     "electrostatic_stiffness",
 ]
 
@@ -75,6 +76,12 @@ def static_deflection(
             f"allowed: 0 <= {name} < {limit:.6g} V"
         )
     r = compliance_m_per_n * device.permittivity * device.electrode_area * v**2 / (2 * g**3)
+    return np.asarray(deflection_ratio(r) * g)
+
+
+def deflection_ratio(r: ArrayLike) -> NDArray[np.float64]:
+    """Smallest root u of u (1 - u)^2 = r (0 <= r <= 4/27): the stable deflection per gap."""
+    r = np.asarray(r, dtype=float)
     # Smallest root of u^3 - 2u^2 + u - r = 0 in closed (trigonometric) form.
     # r may round to just above 4/27 for V a few ulp below V_pi: the clip gives u = 1/3 there.
     theta = np.arccos(np.clip(13.5 * r - 1.0, -1.0, 1.0))
@@ -85,7 +92,7 @@ def static_deflection(
         df = (1 - u) * (1 - 3 * u)
         safe = df > 1e-6
         u = np.where(safe, u - f / np.where(safe, df, 1.0), u)
-    return np.asarray(u * g)
+    return np.asarray(u)
 
 
 def electrostatic_stiffness(

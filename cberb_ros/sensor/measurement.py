@@ -4,6 +4,10 @@ One simulator serves the node (``step``, one sample per call) and the offline si
 (``simulate``, whole arrays). Both consume the same random stream in the same order and do
 the same floating-point operations, so for one seed they give the same numbers bit for bit,
 however the samples are split between calls.
+
+A linear acceleration (``acceleration_m_s2``: the sensor-frame specific force an IMU's
+``linear_acceleration`` carries, gravity included) moves each mode's stiffness through the
+static deflection it causes (``sensor.acceleration``); without one, nothing changes.
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ from ..model.parameters import check_finite
 from ..model.reduced import OperatingPoint
 from ..model.sensitivity import coefficients_at
 from ..model.thermal import SILICON, ThermalProperties
+from .acceleration import AccelerationModel, acceleration_model, device_axes
 from .errors import ErrorModel, ErrorStream, build_error_model, tracker_densities
 from .estimation import RateEstimator, VarianceCache
 from .noise import NoiseSettings
@@ -133,6 +138,13 @@ class FmGyroSimulator:
     the sensed temperature). A mode-matching loop, when on, adds a drive-bias correction
     that holds the point's rest detuning, through a first-order loop of its bandwidth.
 
+    Acceleration: ``step`` and ``simulate`` take the sample's specific force (m/s^2, sensor
+    frame, gravity included); without it the constant ``acceleration_m_s2`` applies, and
+    without that none (the output is then bit for bit the acceleration-free model's). It adds
+    the cubic shifts of ``AccelerationModel`` to k_p and k_q before the frequencies are
+    formed; the estimator, which does not know the acceleration, turns the shift into a
+    rate error (and a mode-matching loop, when on, pulls the rest detuning it causes back).
+
     Args:
         op: operating point.
         noise: error sources; ``NoiseSettings(enabled=False)`` is the ideal sensor.
@@ -140,6 +152,10 @@ class FmGyroSimulator:
         seed: seed of the random streams (None: fresh entropy).
         thermal: the material's temperature coefficients.
         temperature: the device's temperature, its sensor, compensation, tracking.
+        sensitive_axis: the sensor-frame axis (x, y, z) of the device's beam and spin axis;
+            it maps an acceleration into the device's frame (``sensor.acceleration``).
+        acceleration_m_s2: constant specific force (x, y, z), m/s^2, used when a sample
+            brings none; None: no acceleration.
     """
 
     def __init__(
@@ -151,7 +167,13 @@ class FmGyroSimulator:
         seed: int | None = 0,
         thermal: ThermalProperties = SILICON,
         temperature: TemperatureSettings | None = None,
+        sensitive_axis: str = "x",
+        acceleration_m_s2: ArrayLike | None = None,
     ) -> None:
+        device_axes(sensitive_axis)  # validates
+        self._axis = sensitive_axis
+        self._acc_const = _check_acceleration(acceleration_m_s2)
+        self._acc_model: AccelerationModel | None = None
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
             raise ParameterError(f"seed={seed!r}; allowed: an integer >= 0 or None")
         self._seed = seed
@@ -222,6 +244,18 @@ class FmGyroSimulator:
             else None
         )
         self._last_rate = None
+        self._acc_model = None
+
+    def _shift(self) -> AccelerationModel:
+        """The acceleration model of the current point and axis (built on first use)."""
+        if self._acc_model is None:
+            self._acc_model = acceleration_model(self._op, self._axis)
+        return self._acc_model
+
+    def set_acceleration(self, acceleration_m_s2: ArrayLike | None) -> None:
+        """The constant specific force (x, y, z), m/s^2, of samples that bring none; None:
+        no acceleration."""
+        self._acc_const = _check_acceleration(acceleration_m_s2)
 
     def retune(
         self,
@@ -230,8 +264,9 @@ class FmGyroSimulator:
         noise: NoiseSettings | None = None,
         sample_rate_hz: float | None = None,
         temperature: TemperatureSettings | None = None,
+        sensitive_axis: str | None = None,
     ) -> None:
-        """Change the operating point, noise, sample rate or temperature settings.
+        """Change the operating point, noise, sample rate, temperature settings or axis.
 
         The random streams carry on. A new operating point relocks the trackers on the next
         sample (no transient from the old frequencies); noise and drift states carry on. A
@@ -243,6 +278,9 @@ class FmGyroSimulator:
             self._temperature = temperature
         if sample_rate_hz is not None:
             self._fs = check_finite("sample_rate_hz", sample_rate_hz, unit="Hz", positive=True)
+        if sensitive_axis is not None:
+            device_axes(sensitive_axis)
+            self._axis = sensitive_axis
         if op is not None and op != self._op:
             self._op = op
             self._sig = None
@@ -265,6 +303,12 @@ class FmGyroSimulator:
     noise = _ReadOnly[NoiseSettings]("_noise")
     sample_rate_hz = _ReadOnly[float]("_fs")
     estimator = _ReadOnly[RateEstimator]("_estimator")
+    sensitive_axis = _ReadOnly[str]("_axis")
+
+    @property
+    def acceleration_m_s2(self) -> tuple[float, float, float] | None:
+        """The constant specific force of samples that bring none (None: no acceleration)."""
+        return self._acc_const
 
     @property
     def max_rate_rad_s(self) -> float:
@@ -300,8 +344,15 @@ class FmGyroSimulator:
         clamped = np.abs(rate) > self._max_rate
         return np.asarray(np.clip(rate, -self._max_rate, self._max_rate)), np.asarray(clamped)
 
-    def step(self, rate_rad_s: float) -> Sample:
+    def step(
+        self,
+        rate_rad_s: float,
+        acceleration_m_s2: tuple[float, float, float] | None = None,
+    ) -> Sample:
         """One sample at this rate (rad/s); cheap when the rate repeats.
+
+        ``acceleration_m_s2``: the sample's specific force (x, y, z), m/s^2, sensor frame,
+        gravity included; None takes the constant one (see the class).
 
         The predicted variance is refreshed by ``VarianceCache``'s rule (when |rate| has moved
         by more than 0.1 % since it was last computed), so it may differ from ``simulate``'s
@@ -330,7 +381,16 @@ class FmGyroSimulator:
         applied, clamped = self._last_applied
         f_lo, f_hi, base, var = self._last_true
         noisy = self._noise.enabled
-        if not (noisy or self._perturbed):
+        acc = self._acc_const if acceleration_m_s2 is None else acceleration_m_s2
+        shift: tuple[float, float] | None = None
+        if acc is not None:
+            ax, ay, az = (float(acc[0]), float(acc[1]), float(acc[2]))
+            if not (math.isfinite(ax) and math.isfinite(ay) and math.isfinite(az)):
+                raise ParameterError(
+                    f"acceleration_m_s2={[ax, ay, az]!r} is not finite; allowed: finite m/s^2"
+                )
+            shift = self._shift().shift(ax, ay, az)
+        if not (noisy or self._perturbed or shift is not None):
             if self._ideal is None:
                 est, ok = self._estimator.estimate_scalar(f_lo, f_hi, base)
                 self._ideal = Sample(applied, f_lo, f_hi, base, est, ok, var, clamped, self._t_base)
@@ -345,8 +405,8 @@ class FmGyroSimulator:
             (k - self._t_k0) / self._fs
         )
         sensed = _via_celsius(temp + tn)
-        if self._perturbed:
-            pair = self._perturbed_pair(applied, dvs, dvd, temp)
+        if self._perturbed or shift is not None:
+            pair = self._perturbed_pair(applied, dvs, dvd, temp, shift)
             if pair is not None:
                 f_lo, f_hi = pair
         if not noisy:
@@ -373,13 +433,22 @@ class FmGyroSimulator:
         return Sample(applied, lo, hi, whirl, est, valid, var, clamped, sensed)
 
     def _perturbed_pair(
-        self, rate: float, dvs: float, dvd: float, temp: float
+        self,
+        rate: float,
+        dvs: float,
+        dvd: float,
+        temp: float,
+        shift: tuple[float, float] | None = None,
     ) -> tuple[float, float] | None:
-        """True (lower, upper) at these bias deviations and temperature; the loop steps."""
+        """True (lower, upper) at these bias deviations, temperature and acceleration shift
+        (dk_p, dk_q); the loop steps."""
         a_pv, a_pt, a_qv, a_qt = self._dk
         dt = temp - self._thermal.reference_temperature_k
         dkp = a_pv * dvs + a_pt * dt
         dkq0 = a_qv * dvd + a_qt * dt
+        if shift is not None:
+            dkp = dkp + shift[0]
+            dkq0 = dkq0 + shift[1]
         dkq = dkq0 + a_qv * self._track
         kp0, kq0 = self._k0
         kp = kp0 + dkp
@@ -391,24 +460,31 @@ class FmGyroSimulator:
             self._track = b0 * m0 + pole * self._track
         return frequency_pair_scalar(self._op.coefficients, self._op.time_ref_s, rate, kp, kq)
 
-    def simulate(self, rate_rad_s: ArrayLike) -> Measurement:
+    def simulate(
+        self, rate_rad_s: ArrayLike, acceleration_m_s2: ArrayLike | None = None
+    ) -> Measurement:
         """Samples at every rate of a 1-D array (one per sample period), vectorised.
 
         Continues from the simulator's state, so consecutive calls (and ``step`` calls in
-        between) form one record.
+        between) form one record. ``acceleration_m_s2``: (n, 3) specific forces (x, y, z),
+        m/s^2, one per sample, or one (3,) for all; None takes the constant one.
         """
         rate_in = np.atleast_1d(np.asarray(rate_rad_s, dtype=float))
         if rate_in.ndim != 1:
             raise ParameterError(f"rate_rad_s has shape {rate_in.shape}; allowed: a 1-D array")
         rate, clamped = self._clamp(rate_in)
         n = rate.size
+        acc_in = self._acc_const if acceleration_m_s2 is None else acceleration_m_s2
+        shift = None
+        if acc_in is not None:
+            shift = self._shift().shifts(_acceleration_rows(acc_in, n))
         sweep = coupled_frequencies(self._op, rate)
         base = whirl_sign(self._op, rate)
         var = self._estimator.variance_from_pair(sweep.lower_hz, sweep.upper_hz)
         self._last_rate = None
         noisy = self._noise.enabled
         f_lo, f_hi = sweep.lower_hz, sweep.upper_hz
-        if n == 0 or not (noisy or self._perturbed):
+        if n == 0 or not (noisy or self._perturbed or shift is not None):
             sensed = np.full(n, self._t_base)
         else:
             ks = np.arange(self._k, self._k + n, dtype=np.int64)
@@ -422,8 +498,8 @@ class FmGyroSimulator:
                 (ks - self._t_k0) / self._fs
             )
             sensed = _via_celsius(temp + tn)
-            if self._perturbed:
-                f_lo, f_hi = self._perturbed_pairs(rate, dvs, dvd, temp, f_lo, f_hi)
+            if self._perturbed or shift is not None:
+                f_lo, f_hi = self._perturbed_pairs(rate, dvs, dvd, temp, f_lo, f_hi, shift)
         if n == 0 or not noisy:
             lo, hi, whirl = f_lo, f_hi, base
         else:
@@ -473,6 +549,7 @@ class FmGyroSimulator:
         temp: NDArray[np.float64],
         f_lo: NDArray[np.float64],
         f_hi: NDArray[np.float64],
+        shift: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``_perturbed_pair`` over arrays, the same operations (bit for bit)."""
         from scipy.signal import lfilter
@@ -481,6 +558,9 @@ class FmGyroSimulator:
         dt = temp - self._thermal.reference_temperature_k
         dkp = a_pv * dvs + a_pt * dt
         dkq0 = a_qv * dvd + a_qt * dt
+        if shift is not None:
+            dkp = dkp + shift[0]
+            dkq0 = dkq0 + shift[1]
         kp0, kq0 = self._k0
         kp = kp0 + dkp
         c = self._op.coefficients
@@ -500,3 +580,31 @@ class FmGyroSimulator:
         )
         ok = sweep.stable
         return np.where(ok, sweep.lower_hz, f_lo), np.where(ok, sweep.upper_hz, f_hi)
+
+
+def _check_acceleration(acceleration_m_s2: ArrayLike | None) -> tuple[float, float, float] | None:
+    """A constant specific force as three finite floats (x, y, z), or None."""
+    if acceleration_m_s2 is None:
+        return None
+    a = np.asarray(acceleration_m_s2, dtype=float)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ParameterError(
+            f"acceleration_m_s2={np.asarray(acceleration_m_s2).tolist()!r}; allowed: three "
+            "finite components (x, y, z) in m/s^2, or none"
+        )
+    return float(a[0]), float(a[1]), float(a[2])
+
+
+def _acceleration_rows(acceleration_m_s2: ArrayLike, n: int) -> NDArray[np.float64]:
+    """Per-sample specific forces as an (n, 3) array: one row per sample, or one for all."""
+    a = np.asarray(acceleration_m_s2, dtype=float)
+    if a.shape == (3,):
+        a = np.broadcast_to(a, (n, 3))
+    if a.shape != (n, 3):
+        raise ParameterError(
+            f"acceleration_m_s2 has shape {a.shape}; allowed: ({n}, 3) or (3,) in m/s^2"
+        )
+    if not np.all(np.isfinite(a)):
+        bad = a[~np.isfinite(a)].flat[0]
+        raise ParameterError(f"acceleration_m_s2 holds {bad!r}; allowed: finite m/s^2")
+    return a
