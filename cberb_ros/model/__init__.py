@@ -10,6 +10,7 @@ Typical use::
 
 from __future__ import annotations
 
+from .acceleration import LoadedPoint, loaded_point, rate_error_rad_s
 from .errors import CberbError, InstabilityError, InversionError, ParameterError, PullInError
 from .gyroscopic import (
     FrequencySweep,
@@ -47,6 +48,7 @@ __all__ = [
     "FrequencySweep",
     "InstabilityError",
     "InversionError",
+    "LoadedPoint",
     "ModeSet",
     "OperatingPoint",
     "ParameterError",
@@ -63,12 +65,14 @@ __all__ = [
     "invert_rate",
     "invert_rate_scalar",
     "invert_rate_unchecked",
+    "loaded_point",
     "match_drive_voltage",
     "match_sense_voltage",
     "mode_matched_point",
     "natural_frequencies_hz",
     "parse_overrides",
     "pull_in_voltage",
+    "rate_error_rad_s",
     "rate_noise_gain_rad_s_per_hz",
     "split_slope_hz_per_rad_s",
     "stable_mask",

@@ -450,3 +450,190 @@ def test_modal_mass_at_com_matches_fe(geometry: str, direction: str) -> None:
     assert_allclose(
         modal_mass_at_com_kg(op4, direction), _fe_modal_mass_at_com_kg(device, fe_r, vdc), rtol=1e-5
     )
+
+
+# Acceleration: inertial load (distributed rho A f on the beam, M f at the body's centre
+# of mass), the axial load's geometric stiffness, and the electrode's force, solved on the
+# FE mesh by Newton on every DOF (the core reduces the statics to one scalar equation).
+# Load sign as in cberb_ros.model.acceleration: the specific force f pushes the structure
+# by -rho f per volume.
+G0 = 9.80665
+
+
+def _hermite_slopes(s: np.ndarray, h: float) -> np.ndarray:
+    """d/dxi of the four Hermite cubics of an element of length h at local s in [0, 1]."""
+    return np.array(
+        [
+            (-6 * s + 6 * s**2) / h,
+            1 - 4 * s + 3 * s**2,
+            (6 * s - 6 * s**2) / h,
+            -2 * s + 3 * s**2,
+        ]
+    )
+
+
+def fe_load_and_geometric(
+    device: DeviceParameters, fe: FEModel, n_el: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """(consistent load per unit lateral f, N; geometric stiffness per unit axial f, nondim).
+
+    Load: int N_i over each element (h/2, h^2/12, h/2, -h^2/12) times -rho A L f, plus
+    -M f on the centre-of-mass DOFs. Geometric: int N(xi) N_i' N_j' by three-point Gauss
+    in each element (exact: degree 5), N(xi) = -f (rho A L (1 - xi) + M), scaled to
+    E I / L^3 units (L^2 / E I), plus the body's -M f e theta_L^2 term (L / E I).
+    """
+    h = 1.0 / n_el
+    m_line = device.density * device.beam_width * device.beam_thickness
+    length = fe.length
+    m_body = device.density * device.body_length * device.body_width * device.body_thickness
+    nd = 2 * (n_el + 1)
+    load = np.zeros(nd)
+    geo = np.zeros((nd, nd))
+    gx, gw = np.polynomial.legendre.leggauss(3)
+    s, w = 0.5 * (gx + 1), 0.5 * gw
+    for i in range(n_el):
+        sl = slice(2 * i, 2 * i + 4)
+        load[sl] += np.array([h / 2, h * h / 12, h / 2, -h * h / 12])
+        xi = (i + s) * h
+        tension = -(m_line * length * (1 - xi) + m_body)
+        b = _hermite_slopes(s, h)
+        geo[sl, sl] += (b * (w * h * tension)) @ b.T
+    load = -(m_line * length * load[2:]) - m_body * fe.com
+    geo = geo[2:, 2:] * length**2 / fe.ei
+    geo[-1, -1] += -m_body * device.eccentricity * length / fe.ei
+    return load, geo
+
+
+def fe_loaded(
+    device: DeviceParameters,
+    direction: str,
+    vdc: float,
+    lateral_m_s2: float,
+    axial_m_s2: float,
+    n_el: int = 20,
+) -> tuple[float, np.ndarray]:
+    """(centre-of-mass deflection d in m, lowest two frequencies in Hz) of the FE under load.
+
+    20 elements: the axial load's small change of d (6e-5 of d at 16 g) is a difference of
+    two solutions, and K's conditioning grows as n_el^4 (40 elements lose two digits of it).
+    """
+    fe = FEModel(device, direction, n_el, rotary_inertia=True)
+    load, geo = fe_load_and_geometric(device, fe, n_el)
+    k_tot = fe.k + axial_m_s2 * geo
+    scale = fe.length**3 / fe.ei  # m/N: w [m] = scale K^-1 F [N]
+    k_area = device.permittivity * device.electrode_area
+    g = device.gap
+    b = lateral_m_s2 * load
+    u = np.zeros(fe.k.shape[0])  # DOFs in metres (slopes times L)
+    for _ in range(50):
+        d = float(fe.com @ u)
+        force = k_area * vdc**2 / (2 * (g - d) ** 2)
+        k_e = k_area * vdc**2 / (g - d) ** 3
+        res = k_tot @ u / scale - force * fe.com - b
+        jac = k_tot / scale - k_e * np.outer(fe.com, fe.com)
+        step = np.linalg.solve(jac, res)
+        u = u - step
+        if np.max(np.abs(step)) < 1e-22:
+            break
+    d = float(fe.com @ u)
+    k_e = k_area * vdc**2 / (g - d) ** 3
+    k_dyn = k_tot - k_e * scale * np.outer(fe.com, fe.com)
+    mu = eigh(fe.m, k_dyn, eigvals_only=True)[::-1][:2]
+    return d, fe.freq_scale_hz / np.sqrt(mu)
+
+
+LOADS = {
+    "lateral+16g": (16 * G0, 0.0),
+    "lateral-16g": (-16 * G0, 0.0),
+    "axial+16g": (0.0, 16 * G0),
+    "combined-16g": (-16 * G0, -16 * G0),
+}
+
+
+def _core_loaded(device: DeviceParameters, direction: str, vdc: float, load: str, n_modes: int):
+    from cberb_ros.model.acceleration import loaded_point
+
+    lateral, axial = LOADS[load]
+    vd, vs = (0.0, vdc) if direction == "sense" else (vdc, 0.0)
+    f = (axial, lateral, 0.0) if direction == "sense" else (axial, 0.0, lateral)
+    lp = loaded_point(OperatingPoint(device, vd, vs, n_modes=n_modes), f)
+    return lp.direction(direction), lp.uncoupled_frequencies_hz(direction)
+
+
+@pytest.mark.parametrize("direction", ["sense", "drive"])
+@pytest.mark.parametrize("geometry", ["table1", "rect_section"])
+@pytest.mark.parametrize("load", list(LOADS))
+def test_loaded_statics_and_frequencies_match_fe(geometry: str, direction: str, load: str) -> None:
+    """Combined electrostatic (0.8 V_pi) and inertial load, 8-mode Galerkin vs FE.
+
+    Measured: the centre of mass's static deflection within 6e-9 relative and its change
+    from the unloaded equilibrium within 4e-7 of that change; the first frequency within
+    8e-10 and its change within 4e-7 of that change (the changes: 7 % to 16 % of the
+    deflection and 0.6 % to 1.4 % of the frequency laterally, 3e-5 to 1e-4 axially).
+    """
+    from cberb_ros.model.acceleration import loaded_point
+
+    device = _device(geometry)
+    vdc = 0.8 * exact_pull_in_voltage(device, direction)
+    d_fe, f_fe = fe_loaded(device, direction, vdc, *LOADS[load])
+    d0_fe, f0_fe = fe_loaded(device, direction, vdc, 0.0, 0.0)
+    ld, f_core = _core_loaded(device, direction, vdc, load, 8)
+    vd, vs = (0.0, vdc) if direction == "sense" else (vdc, 0.0)
+    zero = loaded_point(OperatingPoint(device, vd, vs, n_modes=8), (0.0, 0.0, 0.0))
+    d0 = zero.direction(direction).deflection_m
+    f0 = zero.uncoupled_frequencies_hz(direction)[0]
+    assert_allclose(ld.deflection_m, d_fe, rtol=1e-7)
+    assert_allclose(ld.deflection_m - d0, d_fe - d0_fe, rtol=2e-6)
+    assert_allclose(f_core[0], f_fe[0], rtol=1e-8)
+    assert_allclose(f_core[0] - f0, f_fe[0] - f0_fe[0], rtol=2e-6)
+    # The load really moved both, far beyond the tolerances.
+    assert abs(d_fe - d0_fe) > 3e-5 * abs(d0_fe)
+    assert abs(f_fe[0] - f0_fe[0]) > 2e-5 * f0_fe[0]
+
+
+@pytest.mark.parametrize("direction", ["sense", "drive"])
+@pytest.mark.parametrize("load", ["combined-16g", "axial+16g"])
+def test_loaded_response_converges_with_mode_count(direction: str, load: str) -> None:
+    """Galerkin convergence under load: the error of the deflection's and the frequency's
+    change against the FE, at n = 1, 2, 4, 8 modes (Table 1, 0.8 V_pi).
+
+    Measured: n = 1 misses by 3e-5 to 1e-3 (the distributed load and the geometric stiffness
+    are not in the first mode's shape), n = 2 by 2e-6 to 5e-4, n = 4 by 4e-6 at most,
+    n = 8 by 1.4e-7 at most (the FE's own level).
+    """
+    from cberb_ros.model.acceleration import loaded_point
+
+    device = DeviceParameters()
+    vdc = 0.8 * exact_pull_in_voltage(device, direction)
+    d_fe, f_fe = fe_loaded(device, direction, vdc, *LOADS[load])
+    d0_fe, f0_fe = fe_loaded(device, direction, vdc, 0.0, 0.0)
+    lateral, axial = LOADS[load]
+    f = (axial, lateral, 0.0) if direction == "sense" else (axial, 0.0, lateral)
+    vd, vs = (0.0, vdc) if direction == "sense" else (vdc, 0.0)
+    errs = []
+    for n in (1, 2, 4, 8):
+        op = OperatingPoint(device, vd, vs, n_modes=n)
+        lp, zero = loaded_point(op, f), loaded_point(op, (0.0, 0.0, 0.0))
+        dd = lp.direction(direction).deflection_m - zero.direction(direction).deflection_m
+        df = lp.uncoupled_frequencies_hz(direction)[0] - zero.uncoupled_frequencies_hz(direction)[0]
+        errs.append(max(abs(dd / (d_fe - d0_fe) - 1), abs(df / (f_fe[0] - f0_fe[0]) - 1)))
+    assert errs[0] > 2e-5  # the single mode really misses
+    assert errs[1] < errs[0]
+    assert errs[2] < 1e-5
+    assert errs[3] < 5e-7
+    assert errs[3] < 1e-2 * errs[0]
+
+
+def test_fe_geometric_stiffness_buckling_load() -> None:
+    """The FE's geometric stiffness itself: a bare beam (a 1 nm body) standing on its clamp
+    buckles under its own weight at rho A f L^3 / E I = 7.837 (Greenhill); 1e-3 (seen 1e-5)."""
+    device = DeviceParameters().with_overrides(
+        {"body_length": 1e-9, "body_width": 1e-9, "body_thickness": 1e-9, "eccentricity": 1e-9}
+    )
+    n_el = 40
+    fe = FEModel(device, "drive", n_el)
+    _, geo = fe_load_and_geometric(device, fe, n_el)
+    m_line = device.density * device.beam_width * device.beam_thickness
+    mu = eigh(-geo, fe.k, eigvals_only=True)[-1]
+    f_crit = 1.0 / mu
+    assert_allclose(m_line * f_crit * fe.length**3 / fe.ei, 7.837, rtol=1e-3)
