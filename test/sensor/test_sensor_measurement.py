@@ -113,6 +113,39 @@ def test_step_and_simulate_agree_bit_for_bit(matched: OperatingPoint) -> None:
     assert_allclose(block.rate_variance, [s.rate_variance for s in steps], rtol=2e-3)
 
 
+@pytest.mark.parametrize("noisy", [False, True])
+@pytest.mark.parametrize("ramp", [False, True])
+def test_step_and_simulate_agree_bit_for_bit_under_acceleration(
+    matched: OperatingPoint, noisy: bool, ramp: bool
+) -> None:
+    """Per-sample accelerations (and a temperature ramp, the other perturbed path): the
+    vectorised and the scalar paths give the same numbers bit for bit, in any split."""
+    from cberb_ros.sensor.temperature import TemperatureSettings
+
+    rng = np.random.default_rng(5)
+    rates = np.repeat(rng.uniform(-5.0, 5.0, 300), 10)
+    acc = rng.normal(0.0, 20.0, (rates.size, 3)) + [0.0, 0.0, 9.81]
+    noise = NoiseSettings(enabled=noisy)
+    temp = TemperatureSettings(temperature_rate_k_per_s=0.01 if ramp else 0.0)
+
+    def sim() -> FmGyroSimulator:
+        return FmGyroSimulator(matched, noise, seed=3, temperature=temp, sensitive_axis="y")
+
+    block = sim().simulate(rates, acc)
+    b = sim()
+    steps = [b.step(r, tuple(x)) for r, x in zip(rates, acc, strict=True)]
+    c = sim()
+    parts = [c.simulate(rates[:777], acc[:777]), c.step(rates[777], tuple(acc[777]))]
+    rest = c.simulate(rates[778:], acc[778:])
+    for name in FIELDS:
+        want = getattr(block, name)
+        assert_array_equal(want, [getattr(s, name) for s in steps], err_msg=name)
+        split = np.concatenate([getattr(parts[0], name), [getattr(parts[1], name)]])
+        assert_array_equal(want, np.concatenate([split, getattr(rest, name)]), err_msg=name)
+    plain = sim().simulate(rates)
+    assert np.max(np.abs(block.rate_estimate_rad_s - plain.rate_estimate_rad_s)) > 0.1
+
+
 def test_simulate_is_deterministic_and_chunkable(matched: OperatingPoint) -> None:
     rates = np.linspace(-5.0, 5.0, 5000)
     one = FmGyroSimulator(matched, NoiseSettings(), seed=11).simulate(rates)
