@@ -124,7 +124,7 @@ def test_step_and_simulate_agree_bit_for_bit_under_acceleration(
 
     rng = np.random.default_rng(5)
     rates = np.repeat(rng.uniform(-5.0, 5.0, 300), 10)
-    acc = rng.normal(0.0, 20.0, (rates.size, 3)) + [0.0, 0.0, 9.81]
+    acc = rng.normal(0.0, 20.0, (rates.size, 3)) + np.array([0.0, 0.0, 9.81])
     noise = NoiseSettings(enabled=noisy)
     temp = TemperatureSettings(temperature_rate_k_per_s=0.01 if ramp else 0.0)
 
