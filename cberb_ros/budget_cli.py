@@ -6,7 +6,7 @@ import argparse
 from typing import Any
 
 from .argtypes import add_bias_options, finite_float
-from .sensor.budget import DEFAULT_RATE_RAD_S, budget
+from .sensor.budget import ACCELERATION_KEYS, DEFAULT_RATE_RAD_S, budget
 from .sensor.settings import (
     noise_from,
     operating_point_from,
@@ -39,6 +39,8 @@ def cmd_budget(args: argparse.Namespace) -> dict[str, Any]:
     out["vdc_sense_v"] = op.vdc_sense
     out["mode_match"] = bool(values["mode_match"])
     if not args.json:
+        for key in ACCELERATION_KEYS:
+            out[key] = " ".join(f"{axis}={_text(v)}" for axis, v in out[key].items())
         terms = out.pop("terms")
         out.pop("sensitivities")
         shares = out.pop("shares_at_1s")
@@ -50,6 +52,15 @@ def cmd_budget(args: argparse.Namespace) -> dict[str, Any]:
                 f"({shares[t['name']]:.1%} at 1 s)"
             )
     return out
+
+
+def _text(value: Any) -> str:
+    """One acceleration entry in a text line: a number, a [+g, -g] pair, or n/a."""
+    if value is None:
+        return "n/a"
+    if isinstance(value, list):
+        return "/".join(f"{v:.4g}" for v in value)
+    return f"{value:.4g}"
 
 
 def register(sub: Any, common: argparse.ArgumentParser) -> None:

@@ -18,6 +18,18 @@ rate whose Coriolis split equals the rest split that one kelvin reopens.
 Near mode matching at exactly zero rate the response to a stiffness error is not linear
 (the split there is |detuning|): the budget holds at rates where the Coriolis split
 dominates the detuning the sources cause, which 10 rad/s is for the defaults.
+
+Acceleration (``model.acceleration``; device axes axial, sense, drive; a specific force as
+an accelerometer reads it): ``g_sensitivity_rad_s_per_m_s2`` is the first-order rate error
+per m/s^2 at Omega, the analytic dk/df carried through the same central differences;
+``g2_sensitivity_rad_s_per_m2_s4`` the even part of the exact re-solve at +/- 1 g,
+(e(+g) + e(-g)) / (2 g^2), None where a pair at +/- 1 g has no rate; and
+``g_dead_band_rad_s_per_m_s2`` the zero-rate dead band, the rate whose Coriolis split equals
+the rest split that 1 m/s^2 reopens; ``g_rate_error_at_1g_rad_s`` the exact re-solve's
+[e(+g), e(-g)]. Near mode matching the reopened split enters the rate error squared, so at
+10 rad/s the even (g^2) term dominates at 1 g and the first-order term holds only for
+|f| well below 1 g (at the default point the odd part of e changes sign by 1 g); at zero
+rate the error is the dead band times |f| (not linear: V-shaped).
 """
 
 from __future__ import annotations
@@ -26,6 +38,12 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..model.acceleration import (
+    DEVICE_AXES,
+    STANDARD_GRAVITY_M_S2,
+    acceleration_derivatives,
+    rate_error_rad_s,
+)
 from ..model.averaging import (
     amplitude_frequency_shift_hz,
     amplitude_frequency_shift_hz_per_m,
@@ -42,6 +60,7 @@ from .noise import NoiseSettings
 from .temperature import TemperatureSettings
 
 __all__ = [
+    "ACCELERATION_KEYS",
     "DEFAULT_RATE_RAD_S",
     "FLICKER_ALLAN_FACTOR",
     "Budget",
@@ -56,6 +75,13 @@ FLICKER_ALLAN_FACTOR = math.sqrt(2.0 * math.log(2.0) / math.pi)
 _F_STEP_HZ = 1e-4
 _K_STEP_REL = 1e-8
 _T_STEP_K = 0.05
+# The acceleration entries of the budget, each per device axis (``DEVICE_AXES``).
+ACCELERATION_KEYS = (
+    "g_sensitivity_rad_s_per_m_s2",
+    "g2_sensitivity_rad_s_per_m2_s4",
+    "g_dead_band_rad_s_per_m_s2",
+    "g_rate_error_at_1g_rad_s",
+)
 
 
 @dataclass(frozen=True)
@@ -95,6 +121,7 @@ class Budget:
     dead_band_rad_s_per_k: float
     sensitivities: dict[str, float] = field(default_factory=dict)
     amplitude: dict[str, dict[str, float]] = field(default_factory=dict)
+    acceleration: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     @property
     def arw_rad_s_per_sqrt_hz(self) -> float:
@@ -151,6 +178,7 @@ class Budget:
                 "frequency_shift_hz_per_m", {}
             ),
             "amplitude_rate_error_rad_s_per_m": self.amplitude.get("rate_error_rad_s_per_m", {}),
+            **{key: dict(self.acceleration.get(key, {})) for key in ACCELERATION_KEYS},
         }
 
 
@@ -293,6 +321,7 @@ def budget(
         amp["frequency_shift_hz_per_m"][d] = amplitude_frequency_shift_hz_per_m(op, d, x0)
         amp["rate_error_rad_s_per_m"][d] = amplitude_rate_error_rad_s(op, rate_rad_s, d, x0, 1.0)
     return Budget(
+        acceleration=_acceleration_terms(op, rate_rad_s, g_kp, g_kq, matched),
         amplitude=amp,
         rate_rad_s=rate_rad_s,
         terms=terms,
@@ -307,3 +336,43 @@ def budget(
             "flicker_process_variance_v2": (noise.bias_flicker_v**2 / FLICKER_FLOOR_PER_VARIANCE),
         },
     )
+
+
+def _acceleration_terms(
+    op: OperatingPoint, rate_rad_s: float, g_kp: float, g_kq: float, matched_hz_per_rad_s: float
+) -> dict[str, dict[str, Any]]:
+    """The budget's acceleration entries (see the module docstring), per device axis."""
+    der = acceleration_derivatives(op)
+    g = STANDARD_GRAVITY_M_S2
+    c = op.coefficients
+    rest = frequency_pair_scalar(c, op.time_ref_s, 0.0, c.k_p, c.k_q)
+    first: dict[str, float | None] = {}
+    second: dict[str, float | None] = {}
+    dead: dict[str, float | None] = {}
+    at_1g: dict[str, list[float] | None] = {}
+    for j, axis in enumerate(DEVICE_AXES):
+        first[axis] = g_kp * der.dk_p[j] + g_kq * der.dk_q[j]
+        f = [0.0, 0.0, 0.0]
+        try:
+            f[j] = g
+            up = rate_error_rad_s(op, f, rate_rad_s)
+            f[j] = -g
+            down = rate_error_rad_s(op, f, rate_rad_s)
+            second[axis] = (up + down) / (2.0 * g * g)
+            at_1g[axis] = [up, down]
+        except ParameterError:
+            second[axis] = None
+            at_1g[axis] = None
+        moved = frequency_pair_scalar(
+            c, op.time_ref_s, 0.0, c.k_p + der.dk_p[j], c.k_q + der.dk_q[j]
+        )
+        if rest is None or moved is None:
+            dead[axis] = None
+        else:
+            dead[axis] = abs((moved[1] - moved[0]) - (rest[1] - rest[0])) / matched_hz_per_rad_s
+    return {
+        ACCELERATION_KEYS[0]: first,
+        ACCELERATION_KEYS[1]: second,
+        ACCELERATION_KEYS[2]: dead,
+        ACCELERATION_KEYS[3]: at_1g,
+    }

@@ -17,7 +17,7 @@ from ..model.errors import CberbError
 from ..model.gyroscopic import coupled_frequencies, split_slope_hz_per_rad_s
 from ..model.reduced import OperatingPoint
 from ..model.thermal import ThermalProperties
-from .budget import budget
+from .budget import ACCELERATION_KEYS, budget
 from .estimation import RateEstimator
 from .noise import NoiseSettings
 from .operating import NEAR_INSTABILITY_FRACTION, instability_onset_rad_s, max_rate_rad_s
@@ -136,8 +136,11 @@ def error_budget_values(
     """Diagnostics keys of the noise budget at this configuration (at 10 rad/s).
 
     The predicted ARW and bias instability, each source's share of the Allan variance at
-    1 s (``share_<source>``), the dominant source, the grade and the temperature
-    coefficients; empty where the budget does not hold (a rate too close to instability).
+    1 s (``share_<source>``), the dominant source, the grade, the temperature coefficients
+    and the acceleration sensitivities per device axis (``g_sensitivity_<axis>_rad_s_per_m_s2``,
+    ``g2_sensitivity_<axis>_rad_s_per_m2_s4``, ``g_dead_band_<axis>_rad_s_per_m_s2``, axis
+    axial, sense or drive; "nan" where undefined); empty where the budget does not hold (a
+    rate too close to instability).
     """
     try:
         b = budget(op, noise, thermal=thermal, temperature=temperature)
@@ -161,6 +164,11 @@ def error_budget_values(
         ("dead_band_rad_s_per_k", _fmt(b.dead_band_rad_s_per_k)),
         ("budget_rate_rad_s", _fmt(b.rate_rad_s)),
     ]
+    # Acceleration, per device axis: g_sensitivity_axial_rad_s_per_m_s2 and so on.
+    for key in ACCELERATION_KEYS[:3]:
+        head, unit = key.split("_rad_s_per_", 1)
+        for axis, value in b.acceleration[key].items():
+            out.append((f"{head}_{axis}_rad_s_per_{unit}", "nan" if value is None else _fmt(value)))
     return tuple(out)
 
 

@@ -149,3 +149,18 @@ def test_figures_writes_png_and_csv(tmp_path: Path) -> None:
 def test_reproduce_table_has_paper_and_ours() -> None:
     rows = run_json("reproduce")["rows"]
     assert rows and {"quantity", "paper", "ours", "command"} <= set(rows[0])
+
+
+def test_budget_reports_acceleration_sensitivity_per_device_axis() -> None:
+    """`cberb budget` JSON: the acceleration terms per device axis; text: one line each."""
+    out = run_json("budget")
+    for key in (
+        "g_sensitivity_rad_s_per_m_s2",
+        "g2_sensitivity_rad_s_per_m2_s4",
+        "g_dead_band_rad_s_per_m_s2",
+        "g_rate_error_at_1g_rad_s",
+    ):
+        assert set(out[key]) == {"axial", "sense", "drive"}, key
+    assert out["g_dead_band_rad_s_per_m_s2"]["drive"] > 0.1  # rad/s per m/s^2, at rest
+    text = run("budget").stdout
+    assert "g_sensitivity_rad_s_per_m_s2: axial=" in text
