@@ -153,3 +153,22 @@ def test_bad_acceleration_is_refused(matched: OperatingPoint) -> None:
         FmGyroSimulator(matched, acceleration_m_s2=(1.0, 2.0))
     with pytest.raises(ParameterError, match="sensitive_axis"):
         FmGyroSimulator(matched, sensitive_axis="q")
+
+
+def test_mode_match_tracking_pulls_back_a_constant_acceleration(matched: OperatingPoint) -> None:
+    """The loop holds the rest detuning, so a constant 1 g along drive (0.148 rad/s of error
+    at 10 rad/s without it) leaves 1e-5 rad/s after 10 s at 200 Hz (seen 8.6e-7)."""
+    from cberb_ros.sensor.temperature import TemperatureSettings
+
+    acc = (0.0, 0.0, G0)
+    loop = FmGyroSimulator(
+        matched,
+        IDEAL,
+        temperature=TemperatureSettings(mode_match_tracking=True),
+        acceleration_m_s2=acc,
+    )
+    free = FmGyroSimulator(matched, IDEAL, acceleration_m_s2=acc)
+    for _ in range(2000):
+        tracked, untracked = loop.step(10.0), free.step(10.0)
+    assert abs(untracked.rate_estimate_rad_s - 10.0) > 0.1
+    assert abs(tracked.rate_estimate_rad_s - 10.0) < 1e-5
