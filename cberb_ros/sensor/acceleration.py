@@ -44,7 +44,7 @@ from ..model.acceleration import (
     acceleration_derivatives,
     loaded_point,
 )
-from ..model.errors import ParameterError
+from ..model.errors import ParameterError, PullInError
 from ..model.reduced import OperatingPoint
 
 __all__ = [
@@ -143,13 +143,25 @@ def acceleration_model(
 ) -> AccelerationModel:
     """The cubics of ``op`` (computed once per operating point and axis).
 
+    A bias so close to pull-in that ``span_m_s2`` along sense or drive would pull the body
+    in (within about 1.3 % of pull-in for 16 g and Table 1) gets the largest span, halving,
+    that does not; ``span_m_s2`` of the result says which.
+
     Raises:
         ParameterError: a span that is not finite and positive.
-        PullInError: a point that ``span_m_s2`` along sense or drive would pull in.
     """
     if not (math.isfinite(span_m_s2) and span_m_s2 > 0):
         raise ParameterError(f"span_m_s2={span_m_s2!r}; allowed: a finite span > 0 m/s^2")
-    axes = device_axes(sensitive_axis)
+    for _ in range(60):
+        try:
+            return _fit(op, device_axes(sensitive_axis), span_m_s2)
+        except PullInError:
+            span_m_s2 /= 2.0
+    raise ParameterError(f"no acceleration span keeps {op.vdc_sense:g} V / {op.vdc_drive:g} V")
+
+
+def _fit(op: OperatingPoint, axes: tuple[int, int, int], span_m_s2: float) -> AccelerationModel:
+    """The cubics through the exact re-solve at +/- ``span_m_s2`` (PullInError beyond it)."""
     der = acceleration_derivatives(op)
     zero = loaded_point(op, (0.0, 0.0, 0.0)).coefficients
 

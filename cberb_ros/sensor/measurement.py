@@ -174,6 +174,7 @@ class FmGyroSimulator:
         self._axis = sensitive_axis
         self._acc_const = _check_acceleration(acceleration_m_s2)
         self._acc_model: AccelerationModel | None = None
+        self._acc_seen = acceleration_m_s2 is not None
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
             raise ParameterError(f"seed={seed!r}; allowed: an integer >= 0 or None")
         self._seed = seed
@@ -244,18 +245,23 @@ class FmGyroSimulator:
             else None
         )
         self._last_rate = None
-        self._acc_model = None
+        # Built here once accelerations are in use (about 15 ms per point): a retune pays it,
+        # not the next sample.
+        self._acc_model = acceleration_model(self._op, self._axis) if self._acc_seen else None
 
     def _shift(self) -> AccelerationModel:
         """The acceleration model of the current point and axis (built on first use)."""
         if self._acc_model is None:
             self._acc_model = acceleration_model(self._op, self._axis)
+            self._acc_seen = True
         return self._acc_model
 
     def set_acceleration(self, acceleration_m_s2: ArrayLike | None) -> None:
         """The constant specific force (x, y, z), m/s^2, of samples that bring none; None:
         no acceleration."""
         self._acc_const = _check_acceleration(acceleration_m_s2)
+        if self._acc_const is not None:
+            self._shift()
 
     def retune(
         self,

@@ -172,3 +172,13 @@ def test_mode_match_tracking_pulls_back_a_constant_acceleration(matched: Operati
         tracked, untracked = loop.step(10.0), free.step(10.0)
     assert abs(untracked.rate_estimate_rad_s - 10.0) > 0.1
     assert abs(tracked.rate_estimate_rad_s - 10.0) < 1e-5
+
+
+def test_a_bias_near_pull_in_narrows_the_span_instead_of_failing() -> None:
+    """At 99.5 % of pull-in 16 g would pull the body in: the fit takes 4 g (halving), and the
+    simulator keeps running under acceleration."""
+    vpi = OperatingPoint().sense.pull_in_v
+    op = OperatingPoint(vdc_drive=0.0, vdc_sense=0.995 * vpi)
+    assert acceleration_model(op, "x").span_m_s2 == pytest.approx(4 * G0)
+    sample = FmGyroSimulator(op, IDEAL).step(0.0, (0.0, -G0, 0.0))
+    assert math.isfinite(sample.lower_hz) and math.isfinite(sample.upper_hz)
