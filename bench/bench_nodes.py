@@ -570,6 +570,13 @@ def tick_costs(n: int = 20000) -> dict[str, float]:
     it = iter(rates * 2)
     out["sim.step noise on, new rate each call"] = per_call(lambda: sim.step(next(it)), n // 4)
     out["sim.step noise off, same rate (cached)"] = per_call(lambda: ideal.step(3.0))
+    # A per-sample acceleration (the truth's linear_acceleration): the cubic shifts and a
+    # re-solved pair every sample.
+    acc = (0.3, -0.2, 9.81)
+    sim.step(3.0, acc)  # builds the operating point's acceleration model
+    with_acc = per_call(lambda: sim.step(3.0, acc))
+    out["sim.step every source on, same rate, per-sample acceleration"] = with_acc
+    out["acceleration's own cost per sample (target <= 3 us)"] = with_acc - src_on
     a_lo, a_hi = np.array([lo]), np.array([hi])
     out["RateEstimator.estimate (1 pair)"] = per_call(
         lambda: est.estimate(np.array([lo]), np.array([hi]), wh)
