@@ -12,51 +12,108 @@ bias drift, deg/h  10 to 1000           0.1 to 10       < 0.01
 
 A gyroscope's grade is the worse of the two a parameter at a time gives; the table leaves
 gaps (ARW between 0.001 and 0.05 deg/sqrt(h), bias between 0.01 and 0.1 deg/h), which count
-as tactical here. Better than the inertial bounds on both is ``navigation``.
+as tactical here. Inertial is called ``navigation``. One table for the Allan report
+(:mod:`cberb_ros.sensor.allan`) and the noise budget (:mod:`cberb_ros.sensor.budget`).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 __all__ = [
     "GRADES",
+    "GRADE_ORDER",
     "arw_deg_per_sqrt_h",
+    "arw_rad_s_per_sqrt_hz",
     "bias_deg_per_h",
+    "bias_rad_s",
     "grade",
+    "grade_of_arw",
+    "grade_of_bias_instability",
 ]
 
-GRADES = ("navigation", "tactical", "rate")
-_ARW_BOUNDS_DEG_PER_SQRT_H = (0.001, 0.5)  # navigation at or below, tactical at or below
-_BIAS_BOUNDS_DEG_PER_H = (0.01, 10.0)
+_RAD_TO_DEG = 180.0 / math.pi
 
 
-def arw_deg_per_sqrt_h(arw_rad_s_per_sqrt_hz: float) -> float:
-    """Angle random walk N from rad/s/sqrt(Hz) (= rad/sqrt(s)) to deg/sqrt(h)."""
-    return math.degrees(arw_rad_s_per_sqrt_hz) * 60.0
+# --- units --------------------------------------------------------------------------------
 
 
-def bias_deg_per_h(bias_rad_s: float) -> float:
-    """A rate from rad/s to deg/h."""
-    return math.degrees(bias_rad_s) * 3600.0
+def arw_deg_per_sqrt_h(n_rad_s_per_sqrt_hz: float) -> float:
+    """Angle random walk in deg/sqrt(h) from rad/s/sqrt(Hz) (= rad/sqrt(s))."""
+    return n_rad_s_per_sqrt_hz * _RAD_TO_DEG * 60.0
 
 
-def _one(value: float, bounds: tuple[float, float]) -> int:
-    if value <= bounds[0]:
-        return 0
-    if value <= bounds[1]:
-        return 1
-    return 2
+def arw_rad_s_per_sqrt_hz(n_deg_per_sqrt_h: float) -> float:
+    """Angle random walk in rad/s/sqrt(Hz) from deg/sqrt(h)."""
+    return n_deg_per_sqrt_h / (_RAD_TO_DEG * 60.0)
+
+
+def bias_deg_per_h(b_rad_s: float) -> float:
+    """A rate (bias instability, drift) in deg/h from rad/s."""
+    return b_rad_s * _RAD_TO_DEG * 3600.0
+
+
+def bias_rad_s(b_deg_per_h: float) -> float:
+    """A rate in rad/s from deg/h."""
+    return b_deg_per_h / (_RAD_TO_DEG * 3600.0)
+
+
+# --- grades ---------------------------------------------------------------------------------
+
+GRADE_ORDER = ("rate", "tactical", "navigation")
+"""Worst to best."""
+
+GRADES: Mapping[str, Mapping[str, tuple[float, float]]] = {
+    # grade: quantity -> (lower, upper) bound of Yazdi et al., Table 1 (inf: open).
+    "rate": {"arw_deg_per_sqrt_h": (0.5, math.inf), "bias_deg_per_h": (10.0, 1000.0)},
+    "tactical": {"arw_deg_per_sqrt_h": (0.05, 0.5), "bias_deg_per_h": (0.1, 10.0)},
+    "navigation": {"arw_deg_per_sqrt_h": (0.0, 0.001), "bias_deg_per_h": (0.0, 0.01)},
+}
+"""Yazdi, Ayazi and Najafi, Proc. IEEE 86(8), 1998, Table 1 (navigation = their "inertial")."""
+
+
+def _grade_of(value: float, quantity: str) -> str:
+    """The best grade whose upper bound ``value`` meets.
+
+    Navigation needs a value below its bound; tactical one at or below its upper bound
+    (values between the tactical and navigation ranges, which the table leaves open, are
+    tactical); anything above is rate grade, also beyond the rate range (rate or worse).
+    """
+    if not math.isfinite(value) or value < 0:
+        msg = f"{quantity}={value!r}; allowed: a finite value >= 0"
+        raise ValueError(msg)
+    if value < GRADES["navigation"][quantity][1]:
+        return "navigation"
+    if value <= GRADES["tactical"][quantity][1]:
+        return "tactical"
+    return "rate"
+
+
+def grade_of_arw(arw_deg_per_sqrt_h: float) -> str:
+    """The grade the angle random walk alone meets (see :func:`grade`)."""
+    return _grade_of(arw_deg_per_sqrt_h, "arw_deg_per_sqrt_h")
+
+
+def grade_of_bias_instability(bias_instability_deg_per_h: float) -> str:
+    """The grade the bias instability alone meets (see :func:`grade`)."""
+    return _grade_of(bias_instability_deg_per_h, "bias_deg_per_h")
 
 
 def grade(arw_deg_per_sqrt_h: float | None, bias_instability_deg_per_h: float | None) -> str:
-    """``navigation``, ``tactical`` or ``rate``: the worse of the two parameters' grades.
+    """The grade of a gyro: the worse of what its ARW and its bias instability each meet.
 
-    A parameter that is None (not measured) does not count; with neither, ``rate``.
+    Either may be None (not measured); the grade then follows the other.
+
+    Raises:
+        ValueError: Both are None, or a value is negative or not finite.
     """
-    ranks = []
+    grades = []
     if arw_deg_per_sqrt_h is not None:
-        ranks.append(_one(arw_deg_per_sqrt_h, _ARW_BOUNDS_DEG_PER_SQRT_H))
+        grades.append(grade_of_arw(arw_deg_per_sqrt_h))
     if bias_instability_deg_per_h is not None:
-        ranks.append(_one(bias_instability_deg_per_h, _BIAS_BOUNDS_DEG_PER_H))
-    return GRADES[max(ranks)] if ranks else GRADES[-1]
+        grades.append(grade_of_bias_instability(bias_instability_deg_per_h))
+    if not grades:
+        msg = "grade needs the angle random walk, the bias instability or both"
+        raise ValueError(msg)
+    return min(grades, key=GRADE_ORDER.index)
