@@ -128,6 +128,7 @@ def make_simulator(config: GyroConfig) -> FmGyroSimulator:
         seed=config.seed,
         thermal=config.thermal,
         temperature=config.temperature,
+        sensitive_axis=config.sensitive_axis,
     )
 
 

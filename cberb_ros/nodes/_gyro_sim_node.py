@@ -70,6 +70,7 @@ class GyroSimNode(ConfiguredNode):
             seed=int(cfg["seed"]),
             thermal=self.thermal,
             temperature=self.temperature,
+            sensitive_axis=str(cfg["sensitive_axis"]),
         )
         self._temp = Temperature()
         self._temp.header.frame_id = str(cfg["frame_id"])
@@ -89,8 +90,9 @@ class GyroSimNode(ConfiguredNode):
         # Truth inputs: the latest valid message, held until the next (zero-order hold).
         self._truth_xyz: Vector3 | None = None
         # The latest truth linear acceleration (m/s^2, sensor frame; specific force as an IMU
-        # reports it), for the sensor model's acceleration input. Only input=imu carries one;
-        # with command or odometry it stays None (no acceleration given).
+        # reports it, gravity included), each sample's acceleration input of the sensor
+        # model. Only input=imu carries one (unless its covariance says "not provided"); with
+        # command or odometry it stays None, and the model then sees no acceleration.
         self.truth_acceleration_m_s2: Vector3 | None = None
         self._truth_ns: int | None = None  # node clock at the last truth (or first sample)
         self._truth_received = 0
@@ -156,6 +158,7 @@ class GyroSimNode(ConfiguredNode):
                 self._profile_t0 = None
         if changed & {"frame_id", "sensitive_axis"}:
             self._axis = str(cfg["sensitive_axis"])
+            self._sim.retune(sensitive_axis=self._axis)
             self._imu = ImuTemplate(str(cfg["frame_id"]), self._axis)
             self._freq.header.frame_id = str(cfg["frame_id"])
             self._temp.header.frame_id = str(cfg["frame_id"])
@@ -182,7 +185,10 @@ class GyroSimNode(ConfiguredNode):
 
     def _on_truth_imu(self, msg: Imu) -> None:
         w, a = msg.angular_velocity, msg.linear_acceleration
-        self._take_truth((w.x, w.y, w.z), (a.x, a.y, a.z), msg.header.frame_id)
+        # REP 145: covariance[0] = -1 marks the acceleration as not provided.
+        given = msg.linear_acceleration_covariance[0] != -1.0
+        accel = (a.x, a.y, a.z) if given else None
+        self._take_truth((w.x, w.y, w.z), accel, msg.header.frame_id)
 
     def _on_truth_odometry(self, msg: Odometry) -> None:
         # nav_msgs/Odometry: the twist is in child_frame_id, the body (sensor) frame.
@@ -271,7 +277,7 @@ class GyroSimNode(ConfiguredNode):
         return min(now_ns, now_ns + int(until) - self._period)
 
     def _publish_sample(self, stamp_ns: int) -> None:
-        s = self._sim.step(self._rate_at(stamp_ns))
+        s = self._sim.step(self._rate_at(stamp_ns), self.truth_acceleration_m_s2)
         stamp = stamp_from_ns(stamp_ns)
         f = self._freq
         f.header.stamp = stamp

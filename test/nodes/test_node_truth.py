@@ -30,6 +30,8 @@ from sensor_msgs.msg import Imu  # noqa: E402
 
 from cberb_ros.nodes.errors import StartupError  # noqa: E402
 from cberb_ros.nodes.gyro_sim import GyroSimNode  # noqa: E402
+from cberb_ros.sensor.measurement import FmGyroSimulator  # noqa: E402
+from cberb_ros.sensor.noise import NoiseSettings  # noqa: E402
 from cberb_ros.sensor.operating import max_rate_rad_s  # noqa: E402
 
 pytestmark = pytest.mark.ros
@@ -206,10 +208,19 @@ def test_imu_truth_on_simulated_time_within_one_period(ros: Ros) -> None:
     assert [_stamp_ns(m) for m in applied] == [_stamp_ns(m) for m in freq]
     assert all(m.vector.x == 0.0 and m.vector.y == 0.0 for m in applied)
     assert all(m.header.frame_id == "imu_link" for m in applied)
+    # imu/data_raw: the ideal sensor at the applied rate under the truth's acceleration, as
+    # the sensor model gives it for that rate and specific force (0.1 and 0.2 m/s^2 across
+    # the beam move the estimate by 1e-4 rad/s and more: the acceleration reaches the model).
+    model = FmGyroSimulator(sim.op, NoiseSettings(enabled=False), sensitive_axis="z")
+    expected = {0.0: model.step(0.0).rate_estimate_rad_s}
+    for value in (1.25, -0.5, 3.0):
+        expected[value] = model.step(value, (0.1, 0.2, 9.81)).rate_estimate_rad_s
+        assert abs(expected[value] - value) > 1e-4
     by_stamp = {_stamp_ns(m): m.vector.z for m in applied}
     assert ros.spin_until(lambda: len(imu) == len(freq), 2.0)
     for m in imu:
-        assert m.angular_velocity.z == pytest.approx(by_stamp[_stamp_ns(m)], rel=1e-6, abs=1e-9)
+        want = expected[by_stamp[_stamp_ns(m)]]
+        assert m.angular_velocity.z == pytest.approx(want, rel=1e-12, abs=1e-12)
 
     # 2 s of simulated time with no truth: WARN, and the output holds 3 rad/s.
     end = t + 2 * NS
@@ -226,7 +237,7 @@ def test_imu_truth_on_simulated_time_within_one_period(ros: Ros) -> None:
     assert values["input"] == "imu" and values["rate_source"] == "truth/imu"
     assert float(values["truth_age_s"]) > 0.5 and int(values["truth_messages"]) >= 3
     assert all(m.vector.z == 3.0 for m in applied[-100:])
-    assert imu[-1].angular_velocity.z == pytest.approx(3.0, rel=1e-6)
+    assert imu[-1].angular_velocity.z == pytest.approx(expected[3.0], rel=1e-12)
 
 
 def test_odometry_truth_in_the_child_frame_bad_truth_dropped_and_clamped(ros: Ros) -> None:
@@ -294,7 +305,7 @@ def test_input_is_read_only_checked_and_the_profile_drives_until_truth(ros: Ros)
         ros.gyro_sim(input="gazebo")
     with pytest.raises(StartupError, match="truth_timeout_s"):
         ros.gyro_sim(truth_timeout_s=0.0)
-    ros.gyro_sim(
+    sim = ros.gyro_sim(
         noise=False, input="imu", profile="constant", profile_amplitude=2.0, truth_timeout_s=0.2
     )
     imu = ros.collect(Imu, "imu/data_raw")
@@ -320,10 +331,14 @@ def test_input_is_read_only_checked_and_the_profile_drives_until_truth(ros: Ros)
     ros.keep_publishing(cmd, c)
     ros.spin_for(0.3)
     assert imu[-1].angular_velocity.x == pytest.approx(2.0, rel=1e-6)
-    # The first truth takes over from the profile.
+    # The first truth takes over from the profile. Its acceleration is marked "not
+    # provided" (REP 145: covariance[0] = -1), so the model sees none.
     pub = ros.probe.create_publisher(Imu, "truth/imu", qos_profile_sensor_data)
-    ros.keep_publishing(pub, _imu(0.5, 0.0, 0.0, (0.0, 0.0, 9.81)))
-    assert ros.spin_until(lambda: imu[-1].angular_velocity.x == pytest.approx(0.5, rel=1e-6))
+    no_accel = _imu(0.5, 0.0, 0.0, (0.0, 0.0, 9.81))
+    no_accel.linear_acceleration_covariance[0] = -1.0
+    ros.keep_publishing(pub, no_accel)
+    assert ros.spin_until(lambda: imu[-1].angular_velocity.x == pytest.approx(0.5, rel=1e-9))
+    assert sim.truth_acceleration_m_s2 is None
     # Truth every 50 ms, within the 0.2 s timeout: the warning clears.
     n = len(diag)
     assert ros.spin_until(
@@ -341,3 +356,10 @@ def test_input_is_read_only_checked_and_the_profile_drives_until_truth(ros: Ros)
     assert not r.successful and "read-only" in r.reason and "input" in r.reason
     n = len(imu)
     assert ros.spin_until(lambda: len(imu) > n + 5)
+    # Given, 1 g across an x-axis gyro's beam shifts its reading: the model's, sample by sample.
+    ros.keep_publishing(pub, _imu(0.5, 0.0, 0.0, (0.0, 0.0, 9.81)))
+    model = FmGyroSimulator(sim.op, NoiseSettings(enabled=False), sensitive_axis="x")
+    want = model.step(0.5, (0.0, 0.0, 9.81)).rate_estimate_rad_s
+    assert abs(want - 0.5) > 0.1
+    assert ros.spin_until(lambda: imu[-1].angular_velocity.x == pytest.approx(want, rel=1e-12))
+    assert sim.truth_acceleration_m_s2 == (0.0, 0.0, 9.81)
