@@ -28,6 +28,7 @@ from typing import Any, BinaryIO
 import numpy as np
 import numpy.typing as npt
 import yaml
+from mcap.records import Channel
 
 from cberb_ros.bags.errors import BagError
 from cberb_ros.bags.mcap_chunks import RecordError, chunk_records
@@ -300,6 +301,32 @@ def _checked_metadata(
     return out, [Damage(survey.path, 0, 0, "records", reason, {}, {})]
 
 
+def _checked_schema(
+    survey: McapSurvey, cid: int, ch: Channel, declared: TopicRecord | None
+) -> tuple[int | None, list[Damage]]:
+    """The schema id a channel is written with; None drops it (its messages are lost).
+
+    A channel record outside chunks has no CRC of its own: a damaged schema id shows as a
+    schema the file does not hold, or, under the ros2 profile, as a CDR channel with none
+    (schema 0, which rosbag2 readers refuse). Such a channel is linked to the schema of
+    the type metadata.yaml declares for its topic, when the file holds one of that name.
+    """
+    if ch.schema_id in survey.schemas:
+        return ch.schema_id, []
+    if not ch.schema_id and not (survey.profile == "ros2" and ch.message_encoding == "cdr"):
+        return 0, []  # schemaless, as the profile allows
+    what = f"schema {ch.schema_id}, not in the file" if ch.schema_id else "no schema"
+    if declared is not None:
+        same = [sid for sid, sc in survey.schemas.items() if sc.name == declared.msgtype]
+        if len(same) == 1:
+            reason = (
+                f"channel {cid} ({ch.topic}): {what}; linked to schema {same[0]} "
+                f"({declared.msgtype}, the type metadata.yaml declares)"
+            )
+            return same[0], [Damage(survey.path, 0, 0, "records", reason, {}, {})]
+    return None, []
+
+
 def _rewrite(
     survey: McapSurvey,
     writer: McapStreamWriter,
@@ -312,13 +339,15 @@ def _rewrite(
     known: dict[int, str] = {}
     lost: list[Damage] = []
     for cid, ch in sorted(survey.channels.items()):
-        if ch.schema_id and ch.schema_id not in survey.schemas:
-            continue  # its schema was lost: readers refuse such a channel
+        schema_id, problems = _checked_schema(survey, cid, ch, declared.get(ch.topic))
+        lost += problems
+        if schema_id is None:
+            continue  # no schema to give it: readers refuse such a channel
         meta, problems = _checked_metadata(survey, cid, ch.metadata, declared.get(ch.topic))
         lost += problems
-        writer.add_channel(ch.topic, ch.message_encoding, ch.schema_id, meta, channel_id=cid)
+        writer.add_channel(ch.topic, ch.message_encoding, schema_id, meta, channel_id=cid)
         known[cid] = ch.topic
-        schema = survey.schemas.get(ch.schema_id)
+        schema = survey.schemas.get(schema_id)
         state.channels[ch.topic] = (schema.name if schema else "", meta)
         state.counts[ch.topic] += 0
     items: list[ChunkEntry | tuple[int, int]] = [*survey.chunks, *survey.loose]

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import struct
 from pathlib import Path
 from typing import Any
 
@@ -132,7 +133,7 @@ def damages(size: int) -> st.SearchStrategy[dict[str, Any]]:
                 ),
                 max_size=2,
             ),
-            "cut": st.one_of(st.just(size), st.just(size), st.integers(0, size)),
+            "cut": st.one_of(st.just(FULL), st.just(FULL), st.integers(0, size)),
             "meta": st.sampled_from(
                 ["keep", "keep", "missing", "garbage", "truncated", "wrong_counts", "wrong_types"]
             ),
@@ -274,6 +275,36 @@ def test_nothing_of_the_frequencies_left(
     assert len(err.strip().splitlines()) == 1 and "nothing of /modal_frequencies" in err
 
 
+@pytest.mark.parametrize("meta", ["keep", "missing"])
+def test_channel_without_its_schema_in_a_truncated_file(
+    meta: str, references: dict[str, Any], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A CDR channel whose schema id reads 0 (one bit) where no summary holds its copy.
+
+    Under the ros2 profile a CDR channel needs a schema, so the record is damaged: repair
+    links it to the schema of the type metadata.yaml declares, or, without metadata.yaml,
+    drops the channel and reports its messages lost.
+    """
+    ref = references["ours"]
+    data = ref["data"]
+    topic = b"/spin_rate_cmd"
+    at = data.find(struct.pack("<I", len(topic)) + topic) - 2  # the channel's schema id
+    assert data[at - 11] == 0x04 and data[at] == 1 and data[at + 1] == 0
+    bag = tmp_path / "bag"
+    cut = ref["map"].chunks[-1].start  # no summary: the data section's copy is the only one
+    damage = {"flips": [(at, 0)], "blocks": [], "cut": cut, "meta": meta, "seed": 0}
+    changed, cut = _damaged_copy(ref, bag, damage)
+    report = check_repair(ref, bag, changed, cut, capsys)
+    lost = report["files"][0]["messages_lost"]
+    with Reader(bag) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    if meta == "keep":
+        assert counts[topic.decode()] > 0 and not lost.get(topic.decode())
+        assert any("linked to schema" in r["reason"] for r in report["files"][0]["byte_ranges"])
+    else:
+        assert not counts.get(topic.decode()) and lost[topic.decode()] > 0
+
+
 def test_broken_metadata_yaml(
     references: dict[str, Any], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -313,7 +344,8 @@ def _property(
     check_repair(ref, bag, changed, cut, capsys)
 
 
-SIZE = 360_000  # about the size of both references; offsets wrap around the real size
+SIZE = 420_000  # about the size of both references; offsets wrap around the real size
+FULL = 10**9  # a cut beyond the end: the whole file
 
 
 @pytest.mark.parametrize("name", ["ours", "rosbag2-zstd"])
