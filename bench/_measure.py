@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import math
 import os
 import select
 import signal
@@ -227,6 +228,47 @@ def feed_frequencies(n: int, vdc_sense: float = 5.0) -> NDArray[np.float64]:
     rates = np.linspace(-20.0, 20.0, n)
     sw = coupled_frequencies(op, rates)
     return np.stack([sw.lower_hz, sw.upper_hz, whirl_sign(op, rates), rates], axis=1)
+
+
+def _role_truth(args: argparse.Namespace) -> None:
+    """Publish the ideal ``truth/imu`` at ``--rate``, as a simulator's IMU: a body rate that
+    changes every sample (three sines of different periods, within +-``--amplitude``) and
+    gravity plus a small sway in the linear acceleration."""
+    import rclpy
+    from rclpy.node import Node
+    from sensor_msgs.msg import Imu
+
+    rclpy.init()
+    node = Node("bench_truth")
+    pub = node.create_publisher(Imu, args.topic, 100)
+    pub_ns: list[int] = []
+    msg = Imu()
+    msg.header.frame_id = "base_link"
+    msg.orientation.w = 1.0
+    now = time.time_ns
+    t0 = now()
+    amp = args.amplitude
+    w = (2 * math.pi / 1.3, 2 * math.pi / 0.7, 2 * math.pi / 2.9)
+
+    def on_timer() -> None:
+        t = now()
+        s = (t - t0) * 1e-9
+        av, la = msg.angular_velocity, msg.linear_acceleration
+        av.x = amp * math.sin(w[0] * s)
+        av.y = amp * math.sin(w[1] * s)
+        av.z = amp * math.sin(w[2] * s)
+        la.x = 0.3 * math.sin(w[1] * s)
+        la.y = 0.3 * math.cos(w[0] * s)
+        la.z = 9.80665
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t, 1_000_000_000)
+        pub.publish(msg)
+        pub_ns.append(t)
+
+    node.create_timer(1.0 / args.rate, on_timer)
+    try:
+        spin(node, args.executor)
+    finally:
+        np.savez(args.out, pub_ns=np.asarray(pub_ns, np.int64))
 
 
 def _role_feed(args: argparse.Namespace) -> None:
@@ -519,11 +561,18 @@ def _main(argv: list[str] | None = None) -> None:
     p.add_argument("--levels", type=int, default=101)
     p.add_argument("--out", required=True)
     add_executor_arg(p)
+    p = sub.add_parser("truth")
+    p.add_argument("--topic", default="truth/imu")
+    p.add_argument("--rate", type=float, default=1000.0)
+    p.add_argument("--amplitude", type=float, default=20.0, help="peak body rate, rad/s")
+    p.add_argument("--out", required=True)
+    add_executor_arg(p)
     args = ap.parse_args(argv)
     roles: dict[str, Callable[[argparse.Namespace], None]] = {
         "listen": _role_listen,
         "command": _role_command,
         "feed": _role_feed,
+        "truth": _role_truth,
     }
     roles[args.role](args)
 

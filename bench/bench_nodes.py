@@ -51,6 +51,7 @@ RATES_HZ = (200.0, 1000.0, 2000.0)
 COMMAND_HZ = 1000.0
 COMMAND_HOLD_MS = 10.0
 FEED_HZ = 2000.0
+TRUTH_HZ = 1000.0
 CMD_LO, CMD_HI, CMD_LEVELS = -20.0, 20.0, 41
 TARGET_RATE_RATIO = 0.995
 TARGET_CPU_RATIO = 1.5
@@ -75,6 +76,7 @@ class Case:
     rate_hz: float
     command: bool = False
     feed: bool = False
+    truth: bool = False  # a truth/imu feeder at 1 kHz (input:=imu)
     levels: bool = False  # outputs carry the command in angular_velocity.x
     meta: dict[str, Any] = field(default_factory=dict)
 
@@ -154,6 +156,19 @@ def run_case(
                     helper_npz,
                 ],
             )
+        elif case.truth:
+            helper = children.start(
+                f"{tag}-truth",
+                [
+                    PY,
+                    os.path.join(HERE, "_measure.py"),
+                    "truth",
+                    "--rate",
+                    str(TRUTH_HZ),
+                    "--out",
+                    helper_npz,
+                ],
+            )
         if helper is not None:
             started.append(helper)
         # A survey case may never publish (a polling executor): give up sooner there.
@@ -201,6 +216,11 @@ def run_case(
         lat = (recv - data["stamp_ns"][sel]) * 1e-9
         out["latency_p50_ms"], out["latency_p99_ms"] = (v * 1e3 for v in M.percentiles(lat))
         out["latency_max_ms"] = float(lat.max()) * 1e3 if lat.size else float("nan")
+    if case.truth:
+        fed = np.load(helper_npz)["pub_ns"]
+        out["truth_rate_hz"] = int(((fed >= win.start_ns) & (fed < win.end_ns)).sum()) / (
+            win.wall_s
+        )
     if case.command:
         cmd = np.load(helper_npz)
         pub = cmd["pub_ns"]
