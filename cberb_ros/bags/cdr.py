@@ -20,6 +20,7 @@ that do not share one layout (big-endian CDR, mixed lengths).
 
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass
 from functools import cache
 from typing import Any, NamedTuple
@@ -177,6 +178,43 @@ def decode_imu(payloads: Payloads) -> ImuBatch:
         linear_acceleration_m_s2=v[:, 25:28],
         linear_acceleration_cov=v[:, 28:37],
     )
+
+
+class ImuMotion(NamedTuple):
+    """What a truth consumer reads of one Imu: its frame, body rate and specific force."""
+
+    frame_id: str
+    angular_velocity_rad_s: tuple[float, float, float]
+    linear_acceleration_m_s2: tuple[float, float, float]
+    linear_acceleration_cov0: float  # -1 where the acceleration is not provided (REP 145)
+
+
+_ENDIAN = {b"\x00\x01": "<", b"\x00\x00": ">"}  # CDR little- and big-endian encapsulation
+_IMU_MOTION = {e: struct.Struct(f"{e}3d9d3d9d") for e in _ENDIAN.values()}
+_IMU_MOTION_AT = 8 * (4 + 9)  # angular velocity after orientation and its covariance
+
+
+def imu_motion(payload: bytes) -> ImuMotion:
+    """The frame, angular velocity and linear acceleration of one serialised Imu.
+
+    Reads the few fields with one ``struct`` call (a tenth of a microsecond against the
+    tens a full deserialisation costs), for the truth input at a simulator's IMU rate.
+
+    Raises:
+        BagError: Not a CDR-encoded Imu (its encapsulation, length or frame_id).
+    """
+    endian = _ENDIAN.get(bytes(payload[:2]))
+    if endian is None or len(payload) < 16:
+        msg = f"not a CDR sensor_msgs/msg/Imu ({len(payload)} bytes, header {payload[:4]!r})"
+        raise BagError(msg)
+    (length,) = struct.unpack_from(f"{endian}I", payload, 12)
+    start = 4 + ((12 + length + 7) & ~7)
+    if length == 0 or len(payload) != start + 8 * _IMU_F64:
+        msg = f"not a CDR sensor_msgs/msg/Imu ({len(payload)} bytes, frame_id length {length})"
+        raise BagError(msg)
+    v = _IMU_MOTION[endian].unpack_from(payload, start + _IMU_MOTION_AT)
+    frame = bytes(payload[16 : 16 + length - 1]).decode("utf-8", "replace")
+    return ImuMotion(frame, (v[0], v[1], v[2]), (v[12], v[13], v[14]), v[15])
 
 
 def split_rows(payloads: npt.NDArray[np.uint8]) -> list[bytes]:

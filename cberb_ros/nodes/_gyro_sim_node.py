@@ -21,6 +21,8 @@ from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, Temperature
 
+from ..bags.cdr import imu_motion
+from ..bags.errors import BagError
 from ..interfaces import (
     GYRO_STATUS_SUFFIX,
     NS_PER_S,
@@ -111,8 +113,10 @@ class GyroSimNode(ConfiguredNode):
         self._pub_applied = self.create_publisher(Vector3Stamped, "spin_rate_applied", SENSOR_QOS)
         self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         if self._input == "imu":
+            # Raw: the four fields used are read straight from the CDR bytes (a full
+            # Imu deserialisation costs about 26 us a message at a simulator's 1 kHz).
             self._sub = self.create_subscription(
-                Imu, self._input_topic, self._on_truth_imu, TRUTH_QOS
+                Imu, self._input_topic, self._on_truth_imu, TRUTH_QOS, raw=True
             )
         elif self._input == "odometry":
             self._sub = self.create_subscription(
@@ -183,24 +187,34 @@ class GyroSimNode(ConfiguredNode):
         self._command = float(value)
         self._have_command = True
 
-    def _on_truth_imu(self, msg: Imu) -> None:
-        w, a = msg.angular_velocity, msg.linear_acceleration
+    def _on_truth_imu(self, raw: bytes) -> None:
+        try:
+            m = imu_motion(raw)
+        except BagError as exc:
+            self._count_dropped()
+            self.get_logger().warning(
+                f"dropped {self._input_topic}: {exc}", throttle_duration_sec=_THROTTLE_S
+            )
+            return
         # REP 145: covariance[0] = -1 marks the acceleration as not provided.
-        given = msg.linear_acceleration_covariance[0] != -1.0
-        accel = (a.x, a.y, a.z) if given else None
-        self._take_truth((w.x, w.y, w.z), accel, msg.header.frame_id)
+        given = m.linear_acceleration_cov0 != -1.0
+        accel = m.linear_acceleration_m_s2 if given else None
+        self._take_truth(m.angular_velocity_rad_s, accel, m.frame_id)
 
     def _on_truth_odometry(self, msg: Odometry) -> None:
         # nav_msgs/Odometry: the twist is in child_frame_id, the body (sensor) frame.
         w = msg.twist.twist.angular
         self._take_truth((w.x, w.y, w.z), None, msg.child_frame_id)
 
+    def _count_dropped(self) -> None:
+        self._counts["dropped"] += 1
+        self._totals["dropped"] += 1
+        self._truth_dropped += 1
+
     def _take_truth(self, rate_xyz: Vector3, accel: Vector3 | None, frame: str) -> None:
         """Hold a truth message's rate (and acceleration) until the next; drop a non-finite one."""
         if not finite(rate_xyz, accel):
-            self._counts["dropped"] += 1
-            self._totals["dropped"] += 1
-            self._truth_dropped += 1
+            self._count_dropped()
             self.get_logger().warning(
                 f"dropped {self._input_topic} with angular velocity {rate_xyz!r}"
                 + (f", linear acceleration {accel!r}" if accel is not None else "")

@@ -21,6 +21,7 @@ from cberb_ros.bags import (
     encode_vector3_stamped,
     split_rows,
 )
+from cberb_ros.bags.cdr import imu_motion
 
 STORE = get_typestore(Stores.ROS2_KILTED)
 Time = STORE.types["builtin_interfaces/msg/Time"]
@@ -132,6 +133,37 @@ def test_every_padding_case(length: int) -> None:
     v = np.linspace(-1, 1, 4 * 37).reshape(4, 37)
     parts = np.split(v, [4, 13, 16, 25, 28], axis=1)
     assert split_rows(encode_imu(t, frame_id, *parts)) == _ref_imu(t, frame_id, v)
+
+
+@pytest.mark.parametrize("little_endian", [True, False])
+@pytest.mark.parametrize("length", range(14))
+def test_imu_motion_reads_one_message(length: int, little_endian: bool) -> None:
+    """The truth input's one-message reader against rosbags' serialiser, either byte order."""
+    frame_id = "abcdefghijklm"[:length]
+    v = np.linspace(-3, 3, 37) + length
+    msg = Imu(
+        _header(12345, frame_id),
+        Quaternion(*v[0:4].tolist()),
+        v[4:13].copy(),
+        Vector3(*v[13:16].tolist()),
+        v[16:25].copy(),
+        Vector3(*v[25:28].tolist()),
+        v[28:37].copy(),
+    )
+    raw = bytes(STORE.serialize_cdr(msg, IMU, little_endian=little_endian))
+    got = imu_motion(raw)
+    assert got.frame_id == frame_id
+    assert got.angular_velocity_rad_s == tuple(v[13:16].tolist())
+    assert got.linear_acceleration_m_s2 == tuple(v[25:28].tolist())
+    assert got.linear_acceleration_cov0 == v[28]
+
+
+def test_imu_motion_refuses_what_is_not_an_imu() -> None:
+    t, xyz = np.array([1]), np.zeros((1, 3))
+    (vector,) = split_rows(encode_vector3_stamped(t, "imu_link", xyz))
+    for bad in (vector, b"", b"\x00\x01\x00\x00", b"\x07" * 400):
+        with pytest.raises(BagError, match="not a CDR sensor_msgs/msg/Imu"):
+            imu_motion(bad)
 
 
 def test_decode_falls_back_for_big_endian() -> None:
