@@ -370,7 +370,8 @@ def _run_of_one_channel(
 
     Read as a strided view of record heads: every head at k * stride must be a Message of
     that channel, ``stride`` long, with the index's log time; together they then tile the
-    chunk exactly, whatever offsets the index gave.
+    chunk exactly, whatever offsets the index gave (``index_agreed`` says whether it gave
+    theirs).
     """
     n = int(entries.shape[0])
     if n < 2 or entries[0, 1] != 0:
@@ -390,10 +391,13 @@ def _run_of_one_channel(
         return None
     log = logs.astype(np.int64)
     o = np.arange(0, stride * n, stride, dtype=np.int64)
+    # The records are read where they tile the chunk; an index that put them elsewhere is
+    # itself damaged (a reader that seeks by it would miss them) and is rebuilt.
+    agreed = bool(np.array_equal(entries[:, 1].astype(np.int64), o))
     if (log[1:] < log[:-1]).any():
         k = np.argsort(log, kind="stable")
         log, o = log[k], o[k]
-    out = ChunkRecords(data)
+    out = ChunkRecords(data, index_agreed=agreed)
     out.messages[cid] = ChannelSlice(log, o, np.full(n, stride - MESSAGE_HEAD, np.int64))
     return out
 

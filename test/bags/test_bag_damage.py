@@ -245,6 +245,23 @@ def test_one_flipped_bit_in_one_chunk(
         assert {ci.compression for ci in summary.chunk_indexes} == {"zstd"}
 
 
+def test_message_index_pointing_elsewhere_is_rebuilt(
+    references: dict[str, Any], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A flipped high bit in a message index's offset: no CRC covers it, the records do."""
+    ref = references["ours"]
+    chunk = ref["map"].chunks[3]
+    data = ref["data"]
+    assert data[chunk.end] == 0x07  # the chunk's message index follows it
+    at = chunk.end + 9 + 2 + 4 + 16 + 8 + 6  # second entry's offset, its seventh byte
+    bag = tmp_path / "bag"
+    damage = {"flips": [(at, 7)], "blocks": [], "cut": 10**9, "meta": "keep", "seed": 0}
+    changed, cut = _damaged_copy(ref, bag, damage)
+    report = check_repair(ref, bag, changed, cut, capsys)
+    assert report["was_damaged"] and report["files"][0]["damaged_chunks"] == 0
+    assert any("message index" in r["reason"] for r in report["files"][0]["byte_ranges"])
+
+
 def test_broken_length_field_resynchronises(
     references: dict[str, Any], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
