@@ -250,10 +250,12 @@ def test_message_index_pointing_elsewhere_is_rebuilt(
 ) -> None:
     """A flipped high bit in a message index's offset: no CRC covers it, the records do."""
     ref = references["ours"]
-    chunk = ref["map"].chunks[3]
+    # A chunk of one channel's equal records: the reader's fast path, which reads them
+    # where they tile the chunk.
+    chunk = next(c for c in ref["map"].chunks if len({m[0] for m in c.messages}) == 1)
     data = ref["data"]
     assert data[chunk.end] == 0x07  # the chunk's message index follows it
-    at = chunk.end + 9 + 2 + 4 + 16 + 8 + 6  # second entry's offset, its seventh byte
+    at = chunk.end + 9 + 2 + 4 + 16 * 2 + 8 + 6  # third entry's offset, its seventh byte
     bag = tmp_path / "bag"
     damage = {"flips": [(at, 7)], "blocks": [], "cut": 10**9, "meta": "keep", "seed": 0}
     changed, cut = _damaged_copy(ref, bag, damage)
