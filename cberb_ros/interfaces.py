@@ -11,6 +11,11 @@ from typing import Any
 
 __all__ = [
     "AXES",
+    "AXIS_FREQUENCIES",
+    "THREE_AXES",
+    "SENSITIVE_AXES",
+    "axis_frequencies_topic",
+    "frequencies_topics",
     "DIAGNOSTICS",
     "DIAGNOSTIC_ARRAY",
     "ESTIMATOR_STATUS_SUFFIX",
@@ -42,6 +47,9 @@ NS_PER_S = 1_000_000_000
 
 # Body axes of the sensor frame (REP 103), in the order of a Vector3.
 AXES = ("x", "y", "z")
+# ``sensitive_axis`` of the three-axis unit: one gyro per body axis.
+THREE_AXES = "xyz"
+SENSITIVE_AXES = (*AXES, THREE_AXES)
 
 # REP 145: a measured axis carries its variance; an axis this sensor does not measure gets
 # this large variance (not -1, which would mark the whole angular velocity as absent).
@@ -64,6 +72,23 @@ TEMPERATURE_INPUT = "/temperature"  # the device temperature gyro_sim takes as i
 # The topics replay needs; RECORDED_TOPICS adds what a bag carries beyond them.
 GYRO_TOPICS = (SPIN_RATE_CMD, MODAL_FREQUENCIES, IMU_DATA_RAW, RATE_ESTIMATE, DIAGNOSTICS)
 RECORDED_TOPICS = (*GYRO_TOPICS, IMU_TEMPERATURE)
+
+
+def axis_frequencies_topic(axis: str) -> str:
+    """The three-axis unit's ``modal_frequencies`` of one gyro: ``/modal_frequencies/<axis>``."""
+    return f"{MODAL_FREQUENCIES}/{axis}"
+
+
+def frequencies_topics(sensitive_axis: str) -> tuple[str, ...]:
+    """The frequency topics a gyro publishes: one, or one per axis for ``xyz``."""
+    if sensitive_axis == THREE_AXES:
+        return tuple(axis_frequencies_topic(a) for a in AXES)
+    return (MODAL_FREQUENCIES,)
+
+
+# What ``cberb record`` subscribes by default: the one-axis topics and the three-axis ones
+# (a topic nobody publishes is listed as missing, not an error).
+AXIS_FREQUENCIES = tuple(axis_frequencies_topic(a) for a in AXES)
 TOPIC_TYPES = {
     SPIN_RATE_CMD: VECTOR3_STAMPED,
     MODAL_FREQUENCIES: VECTOR3_STAMPED,
@@ -72,6 +97,7 @@ TOPIC_TYPES = {
     DIAGNOSTICS: DIAGNOSTIC_ARRAY,
     IMU_TEMPERATURE: TEMPERATURE,
     TEMPERATURE_INPUT: TEMPERATURE,
+    **dict.fromkeys(AXIS_FREQUENCIES, VECTOR3_STAMPED),
 }
 
 # --- diagnostics ------------------------------------------------------------------------------

@@ -19,8 +19,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.task import Future
 from sensor_msgs.msg import Imu
 
-from ..interfaces import AXES, HARDWARE_ID, NS_PER_S, UNMEASURED_VARIANCE
-from ..model.errors import CberbError
+from ..interfaces import AXES, HARDWARE_ID, NS_PER_S, THREE_AXES, UNMEASURED_VARIANCE
+from ..model.errors import CberbError, ParameterError
 from ..model.reduced import OperatingPoint
 from ..model.thermal import ThermalProperties
 from ..sensor.diagnostics import Diagnosis
@@ -28,6 +28,7 @@ from ..sensor.errors import build_error_model
 from ..sensor.noise import NoiseSettings
 from ..sensor.settings import TEMPERATURE_NAMES, temperature_from, thermal_from
 from ..sensor.temperature import TemperatureSettings
+from ..sensor.three_axis import AxesSetup, axes_setup, check_axes
 from ._parameters import (
     NOISE_NAMES,
     OP_NAMES,
@@ -88,7 +89,7 @@ def stamp_from_ns(ns: int) -> Time:
 
 
 class ImuTemplate:
-    """A reusable sensor_msgs/Imu following REP 145 for a single-axis rate sensor."""
+    """A reusable sensor_msgs/Imu following REP 145 for a rate sensor of one or three axes."""
 
     def __init__(self, frame_id: str, axis: str) -> None:
         self.msg = Imu()
@@ -96,9 +97,27 @@ class ImuTemplate:
         self.msg.orientation_covariance[0] = -1.0  # orientation not provided
         self.msg.linear_acceleration_covariance[0] = -1.0  # acceleration not provided
         self.axis = axis
-        self.index = AXES.index(axis)
+        self.index = -1 if axis == THREE_AXES else AXES.index(axis)
         for i in range(3):
             self.msg.angular_velocity_covariance[4 * i] = UNMEASURED_VARIANCE
+
+    def fill_axes(
+        self,
+        stamp: Time,
+        rates_rad_s: tuple[float, float, float],
+        variances: tuple[float, float, float],
+        frame_id: str | None = None,
+    ) -> Imu:
+        """All three rates with their own variances (a three-axis unit)."""
+        m = self.msg
+        m.header.stamp = stamp
+        if frame_id is not None:
+            m.header.frame_id = frame_id
+        av = m.angular_velocity
+        av.x, av.y, av.z = rates_rad_s
+        cov = m.angular_velocity_covariance
+        cov[0], cov[4], cov[8] = variances
+        return m
 
     def fill(
         self, stamp: Time, rate_rad_s: float, variance: float, frame_id: str | None = None
@@ -151,8 +170,13 @@ class ConfiguredNode(Node):
         self.noise = noise_from(self._config)
         self.thermal = thermal_from(self._config)
         self.temperature = temperature_from(self._config)
+        # The three-axis unit: each gyro's own device and operating point (None: one axis).
+        self.axes: AxesSetup | None = None
         try:
             self._check_errors(self.op, self.noise, self.thermal, self.temperature)
+            if self._config.get("sensitive_axis") == THREE_AXES:
+                self.axes = axes_setup(self._config)
+                self._check_axes(self.axes, self.noise, self.temperature)
         except CberbError as exc:
             raise StartupError(" ".join(str(exc).split())) from None
 
@@ -170,6 +194,32 @@ class ConfiguredNode(Node):
         """The error sources are valid at this point (the carrier amplitudes against the gap)."""
         rate = self._config.get("publish_rate", 200.0)
         build_error_model(op, noise, thermal, temperature, float(rate))
+
+    def _check_axes(
+        self, axes: AxesSetup, noise: NoiseSettings, temperature: TemperatureSettings
+    ) -> None:
+        """Every gyro of the unit runs with these error sources (``_check_errors`` per axis)."""
+        rate = self._config.get("publish_rate", 200.0)
+        check_axes(axes, noise, self.thermal, temperature, float(rate))
+
+    def _validate_axes(
+        self, candidate: Mapping[str, Any], changed: set[str], derived: dict[str, Any]
+    ) -> None:
+        """A live change to or from xyz is refused; under xyz each gyro is checked."""
+        axis, old = candidate.get("sensitive_axis"), self._config.get("sensitive_axis")
+        if "sensitive_axis" in changed and THREE_AXES in (axis, old):
+            raise ParameterError(
+                f"sensitive_axis={axis!r}: a change between one axis and {THREE_AXES} is "
+                f"set at start-up (the node runs {old!r}); restart the node with it"
+            )
+        watched = OP_NAMES | set(NOISE_NAMES) | set(TEMPERATURE_NAMES)
+        if axis != THREE_AXES or not changed & watched:
+            return
+        axes = axes_setup(candidate) if changed & OP_NAMES or self.axes is None else self.axes
+        self._check_axes(
+            axes, derived.get("noise", self.noise), derived.get("temperature", self.temperature)
+        )
+        derived["axes"] = axes
 
     # Hooks for subclasses ------------------------------------------------------------------
     def _validate_extra(self, candidate: Mapping[str, Any], changed: set[str]) -> dict[str, Any]:
@@ -208,6 +258,8 @@ class ConfiguredNode(Node):
                     self.thermal,
                     derived.get("temperature", self.temperature),
                 )
+            if self._live:
+                self._validate_axes(candidate, changed, derived)
             derived.update(self._validate_extra(candidate, changed))
         except (CberbError, ValueError) as exc:
             self._refusal = " ".join(str(exc).split())
@@ -229,6 +281,8 @@ class ConfiguredNode(Node):
             self.noise = derived["noise"]
         if "temperature" in derived:
             self.temperature = derived["temperature"]
+        if "axes" in derived:
+            self.axes = derived["axes"]
         self._apply(changed, derived)
 
 

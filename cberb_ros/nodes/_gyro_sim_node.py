@@ -3,7 +3,9 @@
 Subscribes ``spin_rate_cmd`` (geometry_msgs/Vector3Stamped, rad/s in the sensor frame) or
 runs a built-in profile; publishes ``modal_frequencies`` (x lower Hz, y upper Hz, z whirl
 sign of the lower mode), ``imu/data_raw`` (sensor_msgs/Imu, the simulator's own FM rate
-estimate on the sensitive axis) and ``/diagnostics``. See docs/nodes.md.
+estimate on the sensitive axis) and ``/diagnostics``. With ``sensitive_axis`` xyz it runs
+three gyros (``sensor.three_axis``) on the whole rate vector, publishes
+``modal_frequencies/x``, ``/y``, ``/z`` and all three rates in one Imu. See docs/nodes.md.
 """
 
 from __future__ import annotations
@@ -17,17 +19,21 @@ from geometry_msgs.msg import Vector3Stamped
 from sensor_msgs.msg import Imu, Temperature
 
 from ..interfaces import (
+    AXES,
     GYRO_STATUS_SUFFIX,
     NS_PER_S,
+    THREE_AXES,
+    UNMEASURED_VARIANCE,
     celsius_to_kelvin,
     kelvin_to_celsius,
     period_ns,
     status_name,
 )
-from ..sensor.diagnostics import diagnose, error_budget_values, gyro_sim_values
+from ..sensor.diagnostics import diagnose, diagnose_axes, error_budget_values, gyro_sim_values
 from ..sensor.measurement import FmGyroSimulator, Sample
 from ..sensor.profiles import RateProfile
 from ..sensor.settings import GYRO_SIM, PROFILE_NAMES
+from ..sensor.three_axis import ThreeAxisGyro, ThreeAxisSample
 from ._common import (
     COMMAND_QOS,
     INPUT_QOS,
@@ -63,6 +69,16 @@ class GyroSimNode(ConfiguredNode):
             thermal=self.thermal,
             temperature=self.temperature,
         )
+        self._unit: ThreeAxisGyro | None = None
+        if self.axes is not None:
+            self._unit = ThreeAxisGyro(
+                self.axes,
+                self.noise,
+                sample_rate_hz=NS_PER_S / self._period,
+                seed=int(cfg["seed"]),
+                thermal=self.thermal,
+                temperature=self.temperature,
+            )
         self._temp = Temperature()
         self._temp.header.frame_id = str(cfg["frame_id"])
         self._temp.variance = self.temperature.temperature_sensor_noise_k**2
@@ -72,6 +88,7 @@ class GyroSimNode(ConfiguredNode):
         self._axis = str(cfg["sensitive_axis"])
 
         self._command = 0.0
+        self._command_xyz = (0.0, 0.0, 0.0)  # the whole command (the three-axis unit's)
         self._have_command = False
         self._profile_t0: int | None = None
         self._next_ns: int | None = None
@@ -80,6 +97,9 @@ class GyroSimNode(ConfiguredNode):
         self._totals = {"dropped": 0, "invalid": 0, "clamped": 0, "published": 0, "resyncs": 0}
 
         self._pub_freq = self.create_publisher(Vector3Stamped, "modal_frequencies", SENSOR_QOS)
+        self._freq_axes: tuple[Vector3Stamped, ...] = ()
+        if self._unit is not None:
+            self._init_axes(str(cfg["frame_id"]))
         self._pub_imu = self.create_publisher(Imu, "imu/data_raw", SENSOR_QOS)
         self._pub_temp = self.create_publisher(Temperature, "imu/temperature", SENSOR_QOS)
         self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
@@ -107,11 +127,19 @@ class GyroSimNode(ConfiguredNode):
         self._sim.retune(
             op=derived.get("op"), noise=derived.get("noise"), temperature=derived.get("temperature")
         )
+        if self._unit is not None:
+            self._unit.retune(
+                setup=derived.get("axes"),
+                noise=derived.get("noise"),
+                temperature=derived.get("temperature"),
+            )
         if "temperature" in derived:
             self._temp.variance = self.temperature.temperature_sensor_noise_k**2
         if "publish_rate" in changed:
             self._period = period_ns(float(cfg["publish_rate"]))
             self._sim.retune(sample_rate_hz=NS_PER_S / self._period)
+            if self._unit is not None:
+                self._unit.retune(sample_rate_hz=NS_PER_S / self._period)
             self.destroy_timer(self._timer)
             # The next sample keeps its time; only the spacing after it changes.
             self._timer = self.create_timer(self._period / NS_PER_S, self._tick)
@@ -125,11 +153,16 @@ class GyroSimNode(ConfiguredNode):
             self._imu = ImuTemplate(str(cfg["frame_id"]), self._axis)
             self._freq.header.frame_id = str(cfg["frame_id"])
             self._temp.header.frame_id = str(cfg["frame_id"])
+            for f in self._freq_axes:
+                f.header.frame_id = str(cfg["frame_id"])
         summary = ", ".join(f"{n}={cfg[n]}" for n in sorted(changed))
         self.get_logger().info(f"applied {summary}")
 
     # Input ---------------------------------------------------------------------------------
     def _on_command(self, msg: Vector3Stamped) -> None:
+        if self._unit is not None:
+            self._on_command_xyz(msg)
+            return
         value = getattr(msg.vector, self._axis)
         if not math.isfinite(value):
             self._counts["dropped"] += 1
@@ -155,6 +188,8 @@ class GyroSimNode(ConfiguredNode):
             )
             return
         self._sim.set_temperature(kelvin)
+        if self._unit is not None:
+            self._unit.set_temperature(kelvin)
         self._temperature_msgs += 1
 
     def _rate_at(self, stamp_ns: int) -> float:
@@ -180,6 +215,9 @@ class GyroSimNode(ConfiguredNode):
         self._next_ns = nxt
 
     def _publish_sample(self, stamp_ns: int) -> None:
+        if self._unit is not None:
+            self._publish_axes(stamp_ns, self._unit)
+            return
         s = self._sim.step(self._rate_at(stamp_ns))
         stamp = stamp_from_ns(stamp_ns)
         f = self._freq
@@ -214,6 +252,9 @@ class GyroSimNode(ConfiguredNode):
         self._last = s
 
     def _publish_diagnostics(self) -> None:
+        if self._unit is not None:
+            self._publish_diagnostics_axes(self._unit)
+            return
         s = self._last
         rate = s.rate_rad_s if s is not None else self._command
         if self._have_command or self._profile.kind == "none":
@@ -246,6 +287,135 @@ class GyroSimNode(ConfiguredNode):
         )
         for k in self._counts:
             self._counts[k] = 0
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [to_status(d, self._diag_name)]
+        self._pub_diag.publish(msg)
+
+    # The three-axis unit (sensitive_axis xyz) ------------------------------------------------
+    def _init_axes(self, frame_id: str) -> None:
+        self._freq_axes = tuple(Vector3Stamped() for _ in AXES)
+        for f in self._freq_axes:
+            f.header.frame_id = frame_id
+        self._pub_freq_axes = tuple(
+            self.create_publisher(Vector3Stamped, f"modal_frequencies/{a}", SENSOR_QOS)
+            for a in AXES
+        )
+        self._last_axes: ThreeAxisSample | None = None
+        self._invalid_axes = [0, 0, 0]
+
+    def _on_command_xyz(self, msg: Vector3Stamped) -> None:
+        v = msg.vector
+        value = (float(v.x), float(v.y), float(v.z))
+        if not all(math.isfinite(c) for c in value):
+            self._counts["dropped"] += 1
+            self._totals["dropped"] += 1
+            self.get_logger().warning(
+                f"dropped spin_rate_cmd {value!r}: not finite; holding {self._command_xyz!r} rad/s",
+                throttle_duration_sec=_THROTTLE_S,
+            )
+            return
+        self._command_xyz = value
+        self._command = value[0]
+        self._have_command = True
+
+    def _body_rate_at(self, stamp_ns: int) -> tuple[float, float, float]:
+        """The body rate vector: the command, or the profile about every axis."""
+        if self._have_command or self._profile.kind == "none":
+            return self._command_xyz
+        r = self._rate_at(stamp_ns)
+        return (r, r, r)
+
+    def _publish_axes(self, stamp_ns: int, unit: ThreeAxisGyro) -> None:
+        s = unit.step(*self._body_rate_at(stamp_ns))
+        stamp = stamp_from_ns(stamp_ns)
+        t = self._temp
+        t.header.stamp = stamp
+        t.temperature = kelvin_to_celsius(s.temperature_k)
+        self._pub_temp.publish(t)
+        rates = [0.0, 0.0, 0.0]
+        variances = [UNMEASURED_VARIANCE] * 3
+        for i, (g, f, pub) in enumerate(zip(s, self._freq_axes, self._pub_freq_axes, strict=True)):
+            f.header.stamp = stamp
+            f.vector.x = g.lower_hz
+            f.vector.y = g.upper_hz
+            f.vector.z = float(g.whirl)
+            pub.publish(f)
+            if g.valid:
+                rates[i] = g.rate_estimate_rad_s
+                variances[i] = g.rate_variance
+            else:
+                self._invalid_axes[i] += 1
+        valid = [g.valid for g in s]
+        if any(valid):
+            imu = self._imu.fill_axes(
+                stamp, (rates[0], rates[1], rates[2]), (variances[0], variances[1], variances[2])
+            )
+            self._pub_imu.publish(imu)
+            self._totals["published"] += 1
+        if not all(valid):
+            self._counts["invalid"] += 1
+            self._totals["invalid"] += 1
+            bad = ", ".join(a for a, ok in zip(AXES, valid, strict=True) if not ok)
+            self.get_logger().warning(
+                f"no rate produces the frequencies of axis {bad}; its rate is sent as "
+                f"unmeasured (variance {UNMEASURED_VARIANCE:g})",
+                throttle_duration_sec=_THROTTLE_S,
+            )
+        if any(g.clamped for g in s):
+            self._counts["clamped"] += 1
+            self._totals["clamped"] += 1
+            self.get_logger().warning(
+                "command beyond the stable range clamped to "
+                + ", ".join(f"{a}={g.rate_rad_s:.6g}" for a, g in zip(AXES, s, strict=True))
+                + " rad/s",
+                throttle_duration_sec=_THROTTLE_S,
+            )
+        self._last_axes = s
+
+    def _publish_diagnostics_axes(self, unit: ThreeAxisGyro) -> None:
+        s = self._last_axes
+        if self._have_command or self._profile.kind == "none":
+            source = "spin_rate_cmd"
+        else:
+            source = f"profile {self._profile.kind}"
+        per_axis = [
+            diagnose(
+                op,
+                s[i].rate_rad_s if s is not None else 0.0,
+                noise=self.noise,
+                mode_match=bool(self.config["mode_match"]),
+                clamped=s is not None and s[i].clamped and self._counts["clamped"] > 0,
+                dropped_commands=self._counts["dropped"],
+                invalid_estimates=self._invalid_axes[i],
+            )
+            for i, op in enumerate(unit.setup.ops)
+        ]
+        d = diagnose_axes(
+            per_axis,
+            unit.setup,
+            estimates_rad_s=None if s is None else tuple(g.rate_estimate_rad_s for g in s),
+            extra=gyro_sim_values(
+                rate_source=source,
+                command_rad_s=self._command,
+                estimate_rad_s=s.x.rate_estimate_rad_s if s else None,
+                sensitive_axis=THREE_AXES,
+                frame_id=str(self.config["frame_id"]),
+                publish_rate_hz=NS_PER_S / self._period,
+                published=self._totals["published"],
+                dropped_total=self._totals["dropped"],
+                invalid_total=self._totals["invalid"],
+                clamped_total=self._totals["clamped"],
+                resyncs=self._totals["resyncs"],
+                temperature_k=s.temperature_k if s else None,
+            )
+            + list(
+                error_budget_values(unit.setup.ops[0], self.noise, self.thermal, self.temperature)
+            ),
+        )
+        for k in self._counts:
+            self._counts[k] = 0
+        self._invalid_axes = [0, 0, 0]
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.status = [to_status(d, self._diag_name)]

@@ -24,6 +24,7 @@ from ..sensor.settings import (
     OP_NAMES,
     PROFILE_NAMES,
     Setting,
+    Value,
     check_vdc_drive,
     device_from,
     for_node,
@@ -72,6 +73,9 @@ def descriptor(spec: Setting) -> ParameterDescriptor:
         d.additional_constraints = "double or integer" + (f", {bounds}" if bounds else "")
     elif spec.kind == "integer" and spec.low is not None and spec.high is not None:
         d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
+    elif spec.kind == "double_array":
+        bounds = spec.bounds_text()
+        d.additional_constraints = f"{spec.length} doubles" + (f", each {bounds}" if bounds else "")
     if spec.choices:
         d.additional_constraints = "one of: " + ", ".join(spec.choices)
     return d
@@ -82,10 +86,14 @@ _ROS_TYPES = {
     "bool": ((Parameter.Type.BOOL,), "true or false"),
     "integer": ((Parameter.Type.INTEGER,), "an integer"),
     "string": ((Parameter.Type.STRING,), "a string"),
+    "double_array": (
+        (Parameter.Type.DOUBLE_ARRAY, Parameter.Type.INTEGER_ARRAY),
+        "an array of doubles",
+    ),
 }
 
 
-def coerce(spec: Setting, param: Parameter[Any]) -> float | int | bool | str:
+def coerce(spec: Setting, param: Parameter[Any]) -> Value:
     """The parameter's value as the setting's Python type, or ParameterError with the reason."""
     types, allowed = _ROS_TYPES[spec.kind]
     if param.type_ not in types:
@@ -94,7 +102,9 @@ def coerce(spec: Setting, param: Parameter[Any]) -> float | int | bool | str:
             f"{spec.name}={param.value!r} has type {param.type_.name}; allowed: {allowed}{unit}"
         )
     value = param.value
-    if spec.kind == "double":
+    if spec.kind == "double_array":
+        value = [float(v) for v in value]
+    elif spec.kind == "double":
         value = float(value)
     elif spec.kind == "integer":
         value = int(value)

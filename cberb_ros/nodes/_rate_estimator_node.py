@@ -3,7 +3,10 @@
 Subscribes ``modal_frequencies`` (x lower Hz, y upper Hz, z whirl sign), publishes
 ``rate_estimate`` with the same header. With ``follow_simulator`` it copies a running
 gyro_sim's live bias and noise parameters (start-up query, then ``/parameter_events``), so
-both invert at the same operating point. See docs/nodes.md.
+both invert at the same operating point. With ``sensitive_axis`` xyz (and the simulator's
+``seed`` and ``device_spread``, so that it draws the same three devices) it subscribes
+``modal_frequencies/x``, ``/y``, ``/z``, inverts each with its own gyro's operating point and
+publishes the three rates of a stamp in one Imu. See docs/nodes.md.
 """
 
 from __future__ import annotations
@@ -24,8 +27,15 @@ from rclpy.qos import qos_profile_parameter_events
 from rclpy.task import Future
 from sensor_msgs.msg import Imu, Temperature
 
-from ..interfaces import ESTIMATOR_STATUS_SUFFIX, celsius_to_kelvin, status_name
-from ..sensor.diagnostics import diagnose
+from ..interfaces import (
+    AXES,
+    ESTIMATOR_STATUS_SUFFIX,
+    UNMEASURED_VARIANCE,
+    celsius_to_kelvin,
+    status_name,
+)
+from ..model.reduced import OperatingPoint
+from ..sensor.diagnostics import diagnose, diagnose_axes
 from ..sensor.estimation import RateEstimator, VarianceCache
 from ..sensor.settings import ESTIMATOR
 from ._common import INPUT_QOS, SENSOR_QOS, ConfiguredNode, ImuTemplate, to_status
@@ -36,6 +46,7 @@ __all__ = ["RateEstimatorNode"]
 _THROTTLE_S = 5.0
 _SYNC_PERIOD_S = 0.5
 _SENSED_KEEP = 256  # sensed temperatures kept, by stamp, to pair with their frequencies
+_JOIN_KEEP = 64  # stamps of the three-axis unit waiting for the rest of their axes
 
 
 def _resolve_node_name(name: str, namespace: str) -> str:
@@ -88,13 +99,15 @@ class RateEstimatorNode(ConfiguredNode):
         self._sensed_last = self.temperature.temperature_k
         self._temp_sub: Any = None
         self._waiting: tuple[tuple[int, int], Vector3Stamped] | None = None
+        if self.axes is not None:
+            self._init_axes()
         self._watch_temperature()
         self._live = True
 
-    def _make_estimator(self) -> RateEstimator:
+    def _make_estimator(self, op: OperatingPoint | None = None) -> RateEstimator:
         t = self.temperature
         return RateEstimator(
-            self.op,
+            self.op if op is None else op,
             self.noise,
             temperature_k=t.temperature_k,
             thermal=self.thermal,
@@ -108,6 +121,8 @@ class RateEstimatorNode(ConfiguredNode):
             self._estimator = self._make_estimator()
             self._watch_temperature()
             self._variance = VarianceCache(self._estimator, measured_rate=True)
+            if self.axes is not None:
+                self._axis_estimators()
         if changed & {"frame_id", "sensitive_axis"}:
             self._imu = ImuTemplate(str(cfg["frame_id"]), str(cfg["sensitive_axis"]))
         summary = ", ".join(f"{n}={cfg[n]}" for n in sorted(changed))
@@ -183,6 +198,9 @@ class RateEstimatorNode(ConfiguredNode):
         self._sensed_last = kelvin
         if len(self._sensed) > _SENSED_KEEP:
             self._sensed.pop(next(iter(self._sensed)))
+        if self.axes is not None:
+            for i, m in self._axis_waiting.pop(key, ()):
+                self._estimate_axis(i, m, kelvin)
         if self._waiting is not None and self._waiting[0] == key:
             _, waiting = self._waiting
             self._waiting = None
@@ -239,6 +257,9 @@ class RateEstimatorNode(ConfiguredNode):
         self._published += 1
 
     def _publish_diagnostics(self) -> None:
+        if self.axes is not None:
+            self._publish_diagnostics_axes()
+            return
         following = self._sim_name if self.config["follow_simulator"] else "off"
         d = diagnose(
             self.op,
@@ -255,6 +276,125 @@ class RateEstimatorNode(ConfiguredNode):
             ],
         )
         self._dropped = 0
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [to_status(d, self._diag_name)]
+        self._pub_diag.publish(msg)
+
+    # The three-axis unit (sensitive_axis xyz) ------------------------------------------------
+    def _init_axes(self) -> None:
+        self._axis_estimators()
+        self._joins: dict[tuple[int, int], list[tuple[float, float, bool] | None]] = {}
+        self._axis_waiting: dict[tuple[int, int], list[tuple[int, Vector3Stamped]]] = {}
+        self._axis_last = [0.0, 0.0, 0.0]
+        self._axis_dropped = [0, 0, 0]
+        self._incomplete = 0
+        self._axis_subs = [
+            self.create_subscription(
+                Vector3Stamped,
+                f"modal_frequencies/{a}",
+                lambda msg, i=i: self._on_axis_frequencies(i, msg),
+                INPUT_QOS,
+            )
+            for i, a in enumerate(AXES)
+        ]
+
+    def _axis_estimators(self) -> None:
+        assert self.axes is not None
+        self._axis_est = [self._make_estimator(op) for op in self.axes.ops]
+        self._axis_var = [VarianceCache(e, measured_rate=True) for e in self._axis_est]
+
+    def _on_axis_frequencies(self, i: int, msg: Vector3Stamped) -> None:
+        lo, hi, z = msg.vector.x, msg.vector.y, msg.vector.z
+        if not (math.isfinite(lo) and math.isfinite(hi) and z in (-1.0, 0.0, 1.0)):
+            self._axis_dropped[i] += 1
+            self._drop(
+                f"dropped modal_frequencies/{AXES[i]} ({lo!r}, {hi!r}, whirl {z!r}): "
+                "not a measurement"
+            )
+            return
+        key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        if not self._axis_est[i].compensation:
+            self._estimate_axis(i, msg, None)
+            return
+        sensed = self._sensed.get(key)
+        if sensed is not None:
+            self._estimate_axis(i, msg, sensed)
+            return
+        # Its temperature is still on its way: wait for it, at most one other stamp.
+        self._axis_waiting.setdefault(key, []).append((i, msg))
+        while len(self._axis_waiting) > 2:
+            for j, old in self._axis_waiting.pop(next(iter(self._axis_waiting))):
+                self._estimate_axis(j, old, self._sensed_last)
+
+    def _estimate_axis(self, i: int, msg: Vector3Stamped, sensed: float | None) -> None:
+        lo, hi, z = msg.vector.x, msg.vector.y, msg.vector.z
+        est = self._axis_est[i]
+        if sensed is None:
+            rate, ok = est.estimate_scalar(lo, hi, int(z))
+        else:
+            rate, ok = est.estimate_scalar_at(lo, hi, int(z), sensed)
+        if ok:
+            var = self._axis_var[i].variance(rate, lo, hi)
+            self._axis_last[i] = rate
+        else:
+            rate, var = 0.0, UNMEASURED_VARIANCE
+            self._axis_dropped[i] += 1
+            self._drop(
+                f"modal_frequencies/{AXES[i]} lower={lo:.9g} Hz, upper={hi:.9g} Hz: no rate "
+                f"produces this pair; axis {AXES[i]} sent as unmeasured"
+            )
+        key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        entry = self._joins.setdefault(key, [None, None, None])
+        entry[i] = (rate, var, ok)
+        if any(e is None for e in entry):
+            while len(self._joins) > _JOIN_KEEP:
+                self._joins.pop(next(iter(self._joins)))
+                self._incomplete += 1
+            return
+        del self._joins[key]
+        done = [e for e in entry if e is not None]
+        if not any(e[2] for e in done):
+            return
+        frame = msg.header.frame_id or str(self.config["frame_id"])
+        imu = self._imu.fill_axes(
+            msg.header.stamp,
+            (done[0][0], done[1][0], done[2][0]),
+            (done[0][1], done[1][1], done[2][1]),
+            frame,
+        )
+        self._pub.publish(imu)
+        self._published += 1
+
+    def _publish_diagnostics_axes(self) -> None:
+        assert self.axes is not None
+        following = self._sim_name if self.config["follow_simulator"] else "off"
+        per_axis = [
+            diagnose(
+                op,
+                self._axis_last[i],
+                noise=self.noise,
+                mode_match=bool(self.config["mode_match"]),
+                invalid_estimates=self._axis_dropped[i],
+            )
+            for i, op in enumerate(self.axes.ops)
+        ]
+        d = diagnose_axes(
+            per_axis,
+            self.axes,
+            estimates_rad_s=tuple(self._axis_last),
+            misalignment=False,
+            extra=[
+                ("following", following),
+                ("synced_with_simulator", str(self._synced).lower()),
+                ("estimates_published", str(self._published)),
+                ("dropped_total", str(self._dropped_total)),
+                ("incomplete_stamps_total", str(self._incomplete)),
+                ("sensitive_axis", str(self.config["sensitive_axis"])),
+            ],
+        )
+        self._dropped = 0
+        self._axis_dropped = [0, 0, 0]
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.status = [to_status(d, self._diag_name)]

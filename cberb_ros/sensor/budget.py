@@ -40,6 +40,7 @@ from .errors import FLICKER_FLOOR_PER_VARIANCE, build_error_model
 from .grades import arw_deg_per_sqrt_h, bias_deg_per_h, grade
 from .noise import NoiseSettings
 from .temperature import TemperatureSettings
+from .three_axis import AxesSetup
 
 __all__ = [
     "DEFAULT_RATE_RAD_S",
@@ -47,6 +48,7 @@ __all__ = [
     "Budget",
     "BudgetTerm",
     "budget",
+    "cross_axis",
 ]
 
 DEFAULT_RATE_RAD_S = 10.0
@@ -56,6 +58,7 @@ FLICKER_ALLAN_FACTOR = math.sqrt(2.0 * math.log(2.0) / math.pi)
 _F_STEP_HZ = 1e-4
 _K_STEP_REL = 1e-8
 _T_STEP_K = 0.05
+_CROSS_STEP_RAD_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -307,3 +310,36 @@ def budget(
             "flicker_process_variance_v2": (noise.bias_flicker_v**2 / FLICKER_FLOOR_PER_VARIANCE),
         },
     )
+
+
+def cross_axis(
+    setup: AxesSetup, rate_rad_s: float = DEFAULT_RATE_RAD_S
+) -> dict[str, dict[str, float]]:
+    """The three-axis unit's cross-axis error: each gyro's rate error per rad/s on the others.
+
+    Gyro i, turning at ``rate_rad_s`` about its own axis, sees a body rate w_j on axis j as
+    m_ij w_j more rate (``three_axis`` misalignment); carried through its own closed form and
+    inversion (central difference over w_j = +/-1 rad/s) that is m_ij times its scale factor.
+    ``worst`` is the error per rad/s of rate perpendicular to the gyro, in the worst
+    direction: hypot of the two.
+
+    Returns:
+        axis -> {other axis: rad/s per rad/s, ..., "worst": rad/s per rad/s}.
+    """
+    from ..interfaces import AXES
+
+    out: dict[str, dict[str, float]] = {}
+    for i, (a, op) in enumerate(zip(AXES, setup.ops, strict=True)):
+        lin = _Linear(op, rate_rad_s)
+        row: dict[str, float] = {}
+        for j, b in enumerate(AXES):
+            if j == i:
+                continue
+            m = setup.misalignment[i][j]
+            h = _CROSS_STEP_RAD_S
+            up = lin.estimate(rate=rate_rad_s + m * h)
+            down = lin.estimate(rate=rate_rad_s - m * h)
+            row[b] = (up - down) / (2.0 * h)
+        row["worst"] = math.hypot(*row.values())
+        out[a] = row
+    return out

@@ -6,13 +6,14 @@ The node only converts a ``Diagnosis`` into ``diagnostic_msgs/DiagnosticStatus``
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from enum import IntEnum
 from functools import lru_cache
 
 import numpy as np
 
+from ..interfaces import AXES
 from ..model.errors import CberbError
 from ..model.gyroscopic import coupled_frequencies, split_slope_hz_per_rad_s
 from ..model.reduced import OperatingPoint
@@ -23,6 +24,7 @@ from .noise import NoiseSettings
 from .operating import NEAR_INSTABILITY_FRACTION, instability_onset_rad_s, max_rate_rad_s
 from .settings import setting
 from .temperature import TemperatureSettings
+from .three_axis import AxesSetup
 
 __all__ = [
     "MATCHED_RATE_RAD_S",
@@ -32,7 +34,9 @@ __all__ = [
     "DiagnosticLevel",
     "Diagnosis",
     "OperatingPointSummary",
+    "AXIS_KEYS",
     "diagnose",
+    "diagnose_axes",
     "error_budget_values",
     "gyro_sim_values",
     "summarize",
@@ -289,3 +293,65 @@ def diagnose(
     ]
     values.extend((str(k), str(v)) for k, v in extra)
     return Diagnosis(DiagnosticLevel(level), message, regime, tuple(values))
+
+
+# The keys each gyro of the three-axis unit reports under its prefix (``x.vdc_drive_v``).
+AXIS_KEYS = (
+    "regime",
+    "rate_rad_s",
+    "vdc_drive_v",
+    "vdc_sense_v",
+    "zero_rate_split_hz",
+    "sensitivity_hz_per_rad_s",
+    "matched_sensitivity_hz_per_rad_s",
+    "rate_stddev_rad_s",
+    "pull_in_drive_v",
+    "pull_in_sense_v",
+    "pull_in_margin_drive",
+    "pull_in_margin_sense",
+    "max_rate_rad_s",
+    "clamped",
+    "invalid_estimates",
+)
+
+
+def diagnose_axes(
+    per_axis: Sequence[Diagnosis],
+    setup: AxesSetup,
+    *,
+    estimates_rad_s: Sequence[float] | None = None,
+    misalignment: bool = True,
+    extra: Iterable[tuple[str, str]] = (),
+) -> Diagnosis:
+    """One status for the three-axis unit from each gyro's ``diagnose``.
+
+    The level is the worst axis'; the message names each axis whose gyro has something to
+    say. The unprefixed keys are the x gyro's (a one-axis reader sees a complete status);
+    each gyro adds ``AXIS_KEYS`` under its prefix (``y.vdc_drive_v``: its own matched drive
+    bias), its misalignment angles (``y.misalignment_rad``: toward x, toward z; not where
+    ``misalignment`` is False, as for rate_estimator, which does not know them), its last
+    estimate and, from its device, ``y.beam_width_m`` and ``y.beam_thickness_m`` (the two
+    dimensions that set the sense and drive stiffness).
+    """
+
+    level = max(d.level for d in per_axis)
+    noted = [
+        f"{a}: {d.message}" for a, d in zip(AXES, per_axis, strict=True) if d.message != d.regime
+    ]
+    regimes = {d.regime for d in per_axis}
+    head = per_axis[0].regime if len(regimes) == 1 else "/".join(d.regime for d in per_axis)
+    message = head if not noted else f"{head}: " + "; ".join(noted)
+    values: list[tuple[str, str]] = list(per_axis[0].values)
+    for i, (a, d) in enumerate(zip(AXES, per_axis, strict=True)):
+        own = d.as_dict()
+        values.extend((f"{a}.{k}", own[k]) for k in AXIS_KEYS if k in own)
+        if misalignment:
+            angles = setup.angles_rad(i)
+            values.append((f"{a}.misalignment_rad", ",".join(_fmt(v) for v in angles)))
+        if estimates_rad_s is not None:
+            values.append((f"{a}.rate_estimate_rad_s", _fmt(estimates_rad_s[i])))
+        dev = setup.devices[i]
+        values.append((f"{a}.beam_width_m", _fmt(dev.beam_width)))
+        values.append((f"{a}.beam_thickness_m", _fmt(dev.beam_thickness)))
+    values.extend((str(k), str(v)) for k, v in extra)
+    return Diagnosis(DiagnosticLevel(level), message, per_axis[0].regime, tuple(values))

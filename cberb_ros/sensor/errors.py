@@ -251,11 +251,15 @@ class ErrorStream:
     Args:
         model: the error model.
         seed: the simulator's seed (None: fresh entropy); the stream is seeded from
-            (seed, 1), so it is independent of the trackers' stream.
+            (seed, 1), so it is independent of the trackers' stream. A SeedSequence is the
+            stream's own (a three-axis gyro's, ``three_axis.axis_seed``) and is used as is.
     """
 
-    def __init__(self, model: ErrorModel, seed: int | None) -> None:
-        self._rng = np.random.default_rng(None if seed is None else [seed, 1])
+    def __init__(self, model: ErrorModel, seed: int | np.random.SeedSequence | None) -> None:
+        if isinstance(seed, np.random.SeedSequence):
+            self._rng = np.random.default_rng(seed)
+        else:
+            self._rng = np.random.default_rng(None if seed is None else [seed, 1])
         self._model = model
         # State: random walk (2), flicker processes (2 M); flicker starts stationary.
         init = self._rng.standard_normal(2 * _M) * math.sqrt(model.flicker_variance_v2)

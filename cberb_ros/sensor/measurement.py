@@ -56,6 +56,11 @@ class _ReadOnly(Generic[_T]):
         raise AttributeError(f"{self._private[1:]} is read-only; use retune()")
 
 
+def _child(seq: np.random.SeedSequence, key: int) -> np.random.SeedSequence:
+    """Child ``key`` of a SeedSequence, without counting it as spawned (reproducible)."""
+    return np.random.SeedSequence(seq.entropy, spawn_key=(*seq.spawn_key, key))
+
+
 def _via_celsius(temperature_k: Any) -> Any:
     """The sensed temperature as rate_estimator reads it back from sensor_msgs/Temperature
     (degrees Celsius): the same float, so both invert at the same temperature."""
@@ -137,7 +142,9 @@ class FmGyroSimulator:
         op: operating point.
         noise: error sources; ``NoiseSettings(enabled=False)`` is the ideal sensor.
         sample_rate_hz: sample rate, Hz.
-        seed: seed of the random streams (None: fresh entropy).
+        seed: seed of the random streams (None: fresh entropy). A SeedSequence (one gyro
+            of a three-axis unit, ``three_axis.axis_seed``) seeds the trackers from its
+            child 0 and the error sources from its child 1.
         thermal: the material's temperature coefficients.
         temperature: the device's temperature, its sensor, compensation, tracking.
     """
@@ -148,14 +155,20 @@ class FmGyroSimulator:
         noise: NoiseSettings | None = None,
         *,
         sample_rate_hz: float = 200.0,
-        seed: int | None = 0,
+        seed: int | np.random.SeedSequence | None = 0,
         thermal: ThermalProperties = SILICON,
         temperature: TemperatureSettings | None = None,
     ) -> None:
-        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+        error_seed: int | np.random.SeedSequence | None = None
+        if isinstance(seed, np.random.SeedSequence):
+            tracker_seed: int | np.random.SeedSequence | None = _child(seed, 0)
+            error_seed = _child(seed, 1)
+        elif seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
             raise ParameterError(f"seed={seed!r}; allowed: an integer >= 0 or None")
-        self._seed = seed
-        self._rng = np.random.default_rng(seed)
+        else:
+            tracker_seed = error_seed = seed
+        self._seed = error_seed
+        self._rng = np.random.default_rng(tracker_seed)
         self._buffer = np.empty((0, _COLUMNS))
         self._pos = 0
         # Tracker states: signal (None: lock on the next sample), noise, drift.
@@ -300,12 +313,14 @@ class FmGyroSimulator:
         clamped = np.abs(rate) > self._max_rate
         return np.asarray(np.clip(rate, -self._max_rate, self._max_rate)), np.asarray(clamped)
 
-    def step(self, rate_rad_s: float) -> Sample:
+    def step(self, rate_rad_s: float, sensed_k: float | None = None) -> Sample:
         """One sample at this rate (rad/s); cheap when the rate repeats.
 
         The predicted variance is refreshed by ``VarianceCache``'s rule (when |rate| has moved
         by more than 0.1 % since it was last computed), so it may differ from ``simulate``'s
         by about that much; frequencies, whirl and estimate are the same bit for bit.
+        ``sensed_k`` replaces this gyro's own temperature-sensor reading (a three-axis unit
+        has one sensor); its own sensor noise is still drawn, so the stream is unchanged.
         """
         rate = float(rate_rad_s)
         if rate != self._last_rate:
@@ -344,7 +359,7 @@ class FmGyroSimulator:
         temp = self._t_base + self._temperature.temperature_rate_k_per_s * (
             (k - self._t_k0) / self._fs
         )
-        sensed = _via_celsius(temp + tn)
+        sensed = _via_celsius(temp + tn) if sensed_k is None else sensed_k
         if self._perturbed:
             pair = self._perturbed_pair(applied, dvs, dvd, temp)
             if pair is not None:
@@ -391,11 +406,13 @@ class FmGyroSimulator:
             self._track = b0 * m0 + pole * self._track
         return frequency_pair_scalar(self._op.coefficients, self._op.time_ref_s, rate, kp, kq)
 
-    def simulate(self, rate_rad_s: ArrayLike) -> Measurement:
+    def simulate(
+        self, rate_rad_s: ArrayLike, sensed_k: NDArray[np.float64] | None = None
+    ) -> Measurement:
         """Samples at every rate of a 1-D array (one per sample period), vectorised.
 
         Continues from the simulator's state, so consecutive calls (and ``step`` calls in
-        between) form one record.
+        between) form one record. ``sensed_k``: as for ``step``, one per sample.
         """
         rate_in = np.atleast_1d(np.asarray(rate_rad_s, dtype=float))
         if rate_in.ndim != 1:
@@ -421,7 +438,7 @@ class FmGyroSimulator:
             temp = self._t_base + self._temperature.temperature_rate_k_per_s * (
                 (ks - self._t_k0) / self._fs
             )
-            sensed = _via_celsius(temp + tn)
+            sensed = _via_celsius(temp + tn) if sensed_k is None else sensed_k
             if self._perturbed:
                 f_lo, f_hi = self._perturbed_pairs(rate, dvs, dvd, temp, f_lo, f_hi)
         if n == 0 or not noisy:

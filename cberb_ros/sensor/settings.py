@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from importlib import resources
 from typing import Any, TypeVar
 
-from ..interfaces import AXES
+from ..interfaces import SENSITIVE_AXES
 from ..model.errors import ParameterError
 from ..model.parameters import DeviceParameters
 from ..model.reduced import OperatingPoint
@@ -49,6 +49,7 @@ __all__ = [
     "PROFILE_NAMES",
     "SETTINGS",
     "Setting",
+    "Value",
     "build",
     "check_vdc_drive",
     "defaults",
@@ -71,7 +72,7 @@ ESTIMATOR = "rate_estimator"
 BOTH = (GYRO_SIM, ESTIMATOR)
 
 
-Value = float | int | bool | str
+Value = float | int | bool | str | tuple[float, ...]
 _T = TypeVar("_T")
 
 
@@ -123,14 +124,21 @@ class Setting:
 
     @property
     def kind(self) -> str:
-        """``bool``, ``integer``, ``double`` or ``string``."""
+        """``bool``, ``integer``, ``double``, ``double_array`` or ``string``."""
         if isinstance(self.default, bool):
             return "bool"
         if isinstance(self.default, int):
             return "integer"
         if isinstance(self.default, float):
             return "double"
+        if isinstance(self.default, tuple):
+            return "double_array"
         return "string"
+
+    @property
+    def length(self) -> int:
+        """Number of values of a ``double_array`` setting (its default's), 1 otherwise."""
+        return len(self.default) if isinstance(self.default, tuple) else 1
 
     @property
     def cli_flag(self) -> str:
@@ -171,6 +179,8 @@ class Setting:
         bound (``cberb simulate``'s offline rates).
         """
         kind = self.kind
+        if kind == "double_array":
+            return self._check_array(value, high)
         if kind == "double":
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ParameterError(
@@ -217,6 +227,18 @@ class Setting:
             raise ParameterError(f"{self.name}={value!r}; allowed: {', '.join(self.choices)}")
         return value
 
+    def _check_array(self, value: Any, high: float | None) -> tuple[float, ...]:
+        """A ``double_array`` value: ``length`` numbers, each in range, as a tuple of floats."""
+        n = self.length
+        allowed = f"allowed: {n} numbers" + (f" in {self.unit}" if self.unit else "")
+        if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
+            raise ParameterError(f"{self.name}={value!r} is not a list of numbers; {allowed}")
+        items = list(value)
+        if len(items) != n:
+            raise ParameterError(f"{self.name} has {len(items)} values; {allowed}")
+        scalar = dataclasses.replace(self, default=0.0)
+        return tuple(float(scalar.check(v, high=high)) for v in items)  # type: ignore[arg-type]
+
     def describe(self) -> str:
         """The parameter description a ROS user reads (``ros2 param describe``)."""
         text = self.doc
@@ -247,7 +269,7 @@ def _device_settings() -> list[Setting]:
     ]
 
 
-_CHOICES = {"axes": AXES, "profile_kinds": PROFILE_KINDS}
+_CHOICES = {"axes": SENSITIVE_AXES, "profile_kinds": PROFILE_KINDS}
 
 
 def _load_table() -> tuple[Setting, ...]:
@@ -268,6 +290,8 @@ def _load_table() -> tuple[Setting, ...]:
             kw["nodes"] = tuple(kw["nodes"])
         if kw.get("flag") is False:
             kw["flag"] = None
+        if isinstance(kw["default"], list):
+            kw["default"] = tuple(float(v) for v in kw["default"])
         out.append(Setting(**kw))
     return tuple(out)
 
@@ -318,6 +342,8 @@ def defaults(node: str = GYRO_SIM) -> dict[str, Value]:
 
 def _converted(s: Setting, value: Any) -> Value:
     kind = s.kind
+    if kind == "double_array":
+        return tuple(float(v) for v in value)
     if kind == "double":
         return float(value)
     if kind == "bool":
@@ -436,7 +462,7 @@ def values_from_diagnostics(values: Mapping[str, str]) -> dict[str, Value]:
     out: dict[str, Value] = {}
     for s in for_node(GYRO_SIM):
         text = values.get(s.diag_key) if s.diag_key else None
-        if text is None:
+        if text is None or s.kind == "double_array":
             continue
         try:
             if s.kind == "bool":
@@ -459,6 +485,8 @@ def _fmt_default(s: Setting) -> str:
         return str(v).lower()
     if isinstance(v, float):
         return f"{v:g}"
+    if isinstance(v, tuple):
+        return ",".join(f"{x:g}" for x in v)
     return str(v)
 
 
@@ -467,6 +495,8 @@ def _fmt_range(s: Setting) -> str:
         return ", ".join(s.choices)
     if s.kind == "bool":
         return "true, false"
+    if s.kind == "double_array":
+        return f"{s.length} values, each " + (s.bounds_text() or "finite")
     return s.bounds_text() or "any finite" if s.kind != "string" else "string"
 
 
@@ -581,6 +611,15 @@ def values_from_options(
 
 def _parse_text(s: Setting, text: str) -> Any:
     kind = s.kind
+    if kind == "double_array":
+        parts = [p.strip() for p in text.strip("[]()").split(",")]
+        try:
+            return [float(p) for p in parts]
+        except ValueError:
+            raise ParameterError(
+                f"{s.name}={text!r} is not {s.length} comma-separated numbers"
+                + (f" in {s.unit}" if s.unit else "")
+            ) from None
     try:
         if kind == "double":
             return float(text)

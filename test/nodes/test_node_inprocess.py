@@ -600,3 +600,62 @@ def test_compensated_estimator_matches_gyro_sim_under_a_ramp(ros: Ros) -> None:
     same = sum(a == b for a, b in pairs)
     # A sample whose temperature arrives after its frequencies uses the one before.
     assert same >= 0.9 * len(pairs)
+
+
+# The three-axis unit -------------------------------------------------------------------------
+_XYZ = {"sensitive_axis": "xyz", "device_spread": 0.002, "seed": 3, "publish_rate": 200.0}
+
+
+def _rates(m: Imu) -> tuple[float, float, float]:
+    v = m.angular_velocity
+    return (v.x, v.y, v.z)
+
+
+def test_xyz_imu_carries_three_rates_and_rate_estimator_reproduces_it(ros: Ros) -> None:
+    """Three gyros, each its own device: one Imu with three rates and three variances, and
+    rate_estimator, set to the same axes, seed and spread, gives the same rates bit for bit."""
+    sim = ros.gyro_sim(**_XYZ, misalignment_std_rad=1e-3)
+    ros.rate_estimator(sensitive_axis="xyz", device_spread=0.002, seed=3)
+    imu = ros.collect(Imu, "imu/data_raw")
+    est = ros.collect(Imu, "rate_estimate")
+    freq = {a: ros.collect(Vector3Stamped, f"modal_frequencies/{a}") for a in "xyz"}
+    diag = ros.collect(DiagnosticArray, "/diagnostics")
+    ros.command(1.0, -2.0, 3.0)
+    assert ros.spin_until(lambda: len(est) > 200 and len(imu) > 200, 20.0)
+    m = imu[-1]
+    cov = list(m.angular_velocity_covariance)
+    assert all(0.0 < cov[4 * i] < 1e-2 for i in range(3))
+    assert cov[0] != cov[4] != cov[8]  # each gyro its own device, hence its own variance
+    assert _rates(m) == pytest.approx((1.0, -2.0, 3.0), abs=0.05)
+    assert all(len(freq[a]) > 100 for a in "xyz")
+    by_stamp = {_stamp_ns(m): _rates(m) for m in imu}
+    pairs = [(by_stamp[_stamp_ns(e)], _rates(e)) for e in est if _stamp_ns(e) in by_stamp]
+    assert len(pairs) > 150
+    assert all(a == b for a, b in pairs)
+    # Diagnostics per axis: each gyro's own matched drive bias, pull-in and misalignment.
+    gs = f"{ros.ns}/gyro_sim: CBERB FM gyroscope"
+    assert ros.spin_until(lambda: _status(diag, gs) is not None, 5.0)
+    values = {k.key: k.value for k in _status(diag, gs).values}
+    setup = sim.axes
+    assert setup is not None
+    for i, a in enumerate("xyz"):
+        assert float(values[f"{a}.vdc_drive_v"]) == pytest.approx(setup.ops[i].vdc_drive, rel=1e-8)
+        assert float(values[f"{a}.pull_in_sense_v"]) == pytest.approx(
+            setup.ops[i].sense.pull_in_v, rel=1e-8
+        )
+        angles = [float(v) for v in values[f"{a}.misalignment_rad"].split(",")]
+        assert angles == pytest.approx(setup.angles_rad(i), rel=1e-8)
+    drives = {values[f"{a}.vdc_drive_v"] for a in "xyz"}
+    assert len(drives) == 3
+
+
+def test_xyz_refusals_name_the_axis(ros: Ros) -> None:
+    """A drawn device that cannot run is refused at start-up naming its axis; a live change
+    between one axis and xyz is refused with the reason, the node keeps running."""
+    with pytest.raises(StartupError, match=r"axis [xyz] \(device_spread=0.05, seed=1\)"):
+        ros.gyro_sim(sensitive_axis="xyz", device_spread=0.05, seed=1)
+    ros.gyro_sim(publish_rate=50.0)
+    (r,) = ros.set_params(f"{ros.ns}/gyro_sim", sensitive_axis="xyz")
+    assert not r.successful and "start-up" in r.reason
+    (r,) = ros.set_params(f"{ros.ns}/gyro_sim", sensitive_axis="y")
+    assert r.successful

@@ -20,7 +20,7 @@ def test_names_are_unique_and_nodes_known() -> None:
     assert len(names) == len(set(names))
     for s in st.SETTINGS:
         assert set(s.nodes) <= {st.GYRO_SIM, st.ESTIMATOR}, s.name
-        assert s.doc and s.kind in ("bool", "integer", "double", "string")
+        assert s.doc and s.kind in ("bool", "integer", "double", "double_array", "string")
 
 
 def test_declaration_order_puts_device_before_biases_and_mode_match_before_vdc_drive() -> None:
