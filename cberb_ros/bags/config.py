@@ -17,7 +17,9 @@ key                         value (all strings, as rosbag2 requires)
                             ``publish_rate``, ``seed``, the ``profile*`` parameters)
 ``cberb_ros.operating_point``  JSON object, derived (for readers; not needed by replay):
                             ``vdc_drive_v`` and ``vdc_sense_v`` actually applied (with
-                            ``mode_match`` the matched drive bias), rest frequencies and split
+                            ``mode_match`` the matched drive bias), rest frequencies and split;
+                            for ``xyz`` also ``axes``: the same per gyro, and its
+                            ``misalignment_rad``
 ``cberb_ros.command``       the command line that made the bag
 ==========================  =================================================================
 
@@ -37,7 +39,7 @@ from typing import Any
 
 from cberb_ros import __version__
 from cberb_ros.bags.errors import BagError
-from cberb_ros.interfaces import AXES
+from cberb_ros.interfaces import AXES, SENSITIVE_AXES, THREE_AXES
 from cberb_ros.model.errors import CberbError
 from cberb_ros.model.gyroscopic import coupled_frequencies
 from cberb_ros.model.parameters import DeviceParameters
@@ -56,6 +58,7 @@ from cberb_ros.sensor.settings import (
     setting,
 )
 from cberb_ros.sensor.temperature import TemperatureSettings
+from cberb_ros.sensor.three_axis import AxesSetup, axes_setup
 
 # --- custom_data keys ---------------------------------------------------------------------
 KEY_FORMAT = "cberb_ros.format"
@@ -107,6 +110,9 @@ class GyroConfig:
     publish_rate: float = _default("publish_rate")
     seed: int = _default("seed")
     sensitive_axis: str = _default("sensitive_axis")
+    device_spread: float = _default("device_spread")
+    misalignment_rad: tuple[float, ...] = _default("misalignment_rad")
+    misalignment_std_rad: float = _default("misalignment_std_rad")
     frame_id: str = _default("frame_id")
     profile: RateProfile = field(default_factory=RateProfile)
     thermal: ThermalProperties = field(default_factory=ThermalProperties)
@@ -117,8 +123,8 @@ class GyroConfig:
 
     def __post_init__(self) -> None:
         """Check the fields replay depends on."""
-        if self.sensitive_axis not in AXES:
-            msg = f"sensitive_axis={self.sensitive_axis!r}; allowed: {', '.join(AXES)}"
+        if self.sensitive_axis not in SENSITIVE_AXES:
+            msg = f"sensitive_axis={self.sensitive_axis!r}; allowed: {', '.join(SENSITIVE_AXES)}"
             raise BagError(msg)
         if not (math.isfinite(self.publish_rate) and self.publish_rate > 0):
             msg = f"publish_rate={self.publish_rate!r} Hz; allowed: a finite rate > 0"
@@ -126,8 +132,21 @@ class GyroConfig:
 
     @property
     def axis_index(self) -> int:
-        """0, 1 or 2 for the sensitive axis."""
-        return AXES.index(self.sensitive_axis)
+        """0, 1 or 2 for the sensitive axis (0 for xyz: its first gyro's)."""
+        return AXES.index(self.sensitive_axis[0])
+
+    @property
+    def three_axes(self) -> bool:
+        """The three-axis unit (``sensitive_axis`` xyz)."""
+        return self.sensitive_axis == THREE_AXES
+
+    def axes_setup(self) -> AxesSetup:
+        """The three-axis unit's devices, points and misalignment (``sensor.three_axis``).
+
+        Raises:
+            PullInError, ParameterError: a gyro that cannot run, naming its axis.
+        """
+        return axes_setup(self.parameters())
 
     def operating_point(self) -> OperatingPoint:
         """The operating point (cached by ``build_operating_point``).
@@ -204,7 +223,17 @@ class GyroConfig:
         }
         # An invalid point is refused where it is used; the record itself stays readable.
         with contextlib.suppress(CberbError):
-            out[KEY_OPERATING_POINT] = json.dumps(operating_point_summary(self.operating_point()))
+            summary: dict[str, Any] = dict(operating_point_summary(self.operating_point()))
+            if self.three_axes:
+                setup = self.axes_setup()
+                summary["axes"] = {
+                    a: {
+                        **operating_point_summary(op),
+                        "misalignment_rad": list(setup.angles_rad(i)),
+                    }
+                    for i, (a, op) in enumerate(zip(AXES, setup.ops, strict=True))
+                }
+            out[KEY_OPERATING_POINT] = json.dumps(summary)
         return out
 
     @classmethod

@@ -16,6 +16,12 @@ topic                       type                                       content
 ``/diagnostics``            diagnostic_msgs/msg/DiagnosticArray         1 Hz, ``diagnose()``
 ==========================  =========================================  ======================
 
+With ``sensitive_axis`` xyz (``sensor.three_axis``) the profile turns the body about every
+axis at once (``/spin_rate_cmd`` carries it on x, y and z), ``/modal_frequencies`` is
+replaced by ``/modal_frequencies/x``, ``/y`` and ``/z`` (one gyro each, same layout), and
+both Imu topics carry the three rates with their own variances (an axis whose pair has no
+rate: 0 rad/s with the unmeasured variance; no Imu where no axis has one), as gyro_sim does.
+
 Samples sit on gyro_sim's grid: period ``round(1e9 / rate)`` ns from ``start_ns``; the
 profile time of sample k is ``k * period / 1e9`` s. For one seed the frequencies are the
 same bit for bit however the run is split into blocks. The fixed-layout messages are
@@ -40,6 +46,7 @@ from cberb_ros.bags.mcap_writer import DEFAULT_CHUNK_SIZE_BYTES
 from cberb_ros.bags.metadata import RELIABLE_QOS
 from cberb_ros.bags.writer import BagWriter
 from cberb_ros.interfaces import (
+    AXES,
     DIAGNOSTICS,
     GYRO_SIM_NODE,
     GYRO_STATUS_SUFFIX,
@@ -53,13 +60,22 @@ from cberb_ros.interfaces import (
     SPIN_RATE_CMD,
     TOPIC_TYPES,
     UNMEASURED_VARIANCE,
+    axis_frequencies_topic,
     kelvin_to_celsius,
     period_ns,
     status_name,
 )
-from cberb_ros.sensor.diagnostics import diagnose, error_budget_values, gyro_sim_values
+from cberb_ros.model.reduced import OperatingPoint
+from cberb_ros.sensor.diagnostics import (
+    Diagnosis,
+    diagnose,
+    diagnose_axes,
+    error_budget_values,
+    gyro_sim_values,
+)
 from cberb_ros.sensor.estimation import RateEstimator
 from cberb_ros.sensor.measurement import FmGyroSimulator, Measurement
+from cberb_ros.sensor.three_axis import ThreeAxisGyro
 
 DEFAULT_START_NS = 1_700_000_000 * NS_PER_S
 """Stamp of the first sample unless told otherwise: fixed, so a bag is reproducible."""
@@ -126,10 +142,23 @@ def make_simulator(config: GyroConfig) -> FmGyroSimulator:
     )
 
 
-def estimator_for(config: GyroConfig) -> RateEstimator:
-    """The estimator rate_estimator builds for this configuration."""
+def make_unit(config: GyroConfig) -> ThreeAxisGyro:
+    """The three-axis unit gyro_sim builds for an ``xyz`` configuration (same seed, streams)."""
+    fs = NS_PER_S / period_ns(config.publish_rate)
+    return ThreeAxisGyro(
+        config.axes_setup(),
+        config.noise,
+        sample_rate_hz=fs,
+        seed=config.seed,
+        thermal=config.thermal,
+        temperature=config.temperature,
+    )
+
+
+def estimator_for(config: GyroConfig, op: OperatingPoint | None = None) -> RateEstimator:
+    """The estimator rate_estimator builds for this configuration (or one gyro's ``op``)."""
     return RateEstimator(
-        config.operating_point(),
+        config.operating_point() if op is None else op,
         config.noise,
         temperature_k=config.temperature.temperature_k,
         thermal=config.thermal,
@@ -168,15 +197,22 @@ class _Encoder:
         variance: npt.NDArray[np.float64],
     ) -> Any:
         n = stamps.size
-        orientation = np.zeros((n, 4))
-        orientation[:, 3] = 1.0
-        not_provided = np.zeros((n, 9))
-        not_provided[:, 0] = -1.0
         av = np.zeros((n, 3))
         av[:, self.axis] = rate
         av_cov = np.zeros((n, 9))
         av_cov[:, [0, 4, 8]] = UNMEASURED_VARIANCE
         av_cov[:, 4 * self.axis] = variance
+        return self.imu_axes(stamps, av, av_cov)
+
+    def imu_axes(
+        self, stamps: npt.NDArray[np.int64], av: npt.NDArray[np.float64], av_cov: Any
+    ) -> Any:
+        """Imu payloads of given angular velocities (n, 3) and their covariances (n, 9)."""
+        n = stamps.size
+        orientation = np.zeros((n, 4))
+        orientation[:, 3] = 1.0
+        not_provided = np.zeros((n, 9))
+        not_provided[:, 0] = -1.0
         return encode_imu(
             stamps,
             self.frame_id,
@@ -189,25 +225,63 @@ class _Encoder:
         )
 
 
+def _diagnosis(
+    config: GyroConfig,
+    rates_rad_s: tuple[float, ...],
+    estimates_rad_s: tuple[float, ...],
+    clamped: tuple[bool, ...],
+    counts: dict[str, int],
+    invalid_axes: tuple[int, ...],
+    extra: list[tuple[str, str]],
+) -> Diagnosis:
+    """gyro_sim's status: one gyro's ``diagnose``, or the unit's ``diagnose_axes``."""
+    if not config.three_axes:
+        return diagnose(
+            config.operating_point(),
+            rates_rad_s[0],
+            noise=config.noise,
+            mode_match=config.mode_match,
+            clamped=counts["clamped"] > 0,
+            invalid_estimates=counts["invalid"],
+            extra=extra,
+        )
+    setup = config.axes_setup()
+    per_axis = [
+        diagnose(
+            op,
+            rates_rad_s[i],
+            noise=config.noise,
+            mode_match=config.mode_match,
+            clamped=clamped[i] and counts["clamped"] > 0,
+            invalid_estimates=invalid_axes[i],
+        )
+        for i, op in enumerate(setup.ops)
+    ]
+    return diagnose_axes(per_axis, setup, estimates_rad_s=estimates_rad_s, extra=extra)
+
+
 def _diagnostics_payload(
     config: GyroConfig,
     stamp_ns: int,
     *,
-    rate_rad_s: float,
+    rates_rad_s: tuple[float, ...],
     command_rad_s: float,
-    estimate_rad_s: float,
+    estimates_rad_s: tuple[float, ...],
+    clamped: tuple[bool, ...],
     temperature_k: float,
     counts: dict[str, int],
+    invalid_axes: tuple[int, ...],
     totals: dict[str, int],
 ) -> bytes:
-    op = config.operating_point()
-    d = diagnose(
-        op,
-        rate_rad_s,
-        noise=config.noise,
-        mode_match=config.mode_match,
-        clamped=counts["clamped"] > 0,
-        invalid_estimates=counts["invalid"],
+    op = config.axes_setup().ops[0] if config.three_axes else config.operating_point()
+    estimate_rad_s = estimates_rad_s[0]
+    d = _diagnosis(
+        config,
+        rates_rad_s,
+        estimates_rad_s,
+        clamped,
+        counts,
+        invalid_axes,
         extra=[
             *gyro_sim_values(
                 rate_source=f"profile {config.profile.kind}",
@@ -223,9 +297,7 @@ def _diagnostics_payload(
                 resyncs=0,
                 temperature_k=temperature_k,
             ),
-            *error_budget_values(
-                config.operating_point(), config.noise, config.thermal, config.temperature
-            ),
+            *error_budget_values(op, config.noise, config.thermal, config.temperature),
             ("simulated_by", "cberb simulate"),
         ],
     )
@@ -244,6 +316,101 @@ def _diagnostics_payload(
     )
     msg = t["diagnostic_msgs/msg/DiagnosticArray"](header=header, status=[status])
     return bytes(store.serialize_cdr(msg, "diagnostic_msgs/msg/DiagnosticArray"))
+
+
+@dataclass(frozen=True)
+class _Block:
+    """One block of samples, encoded, with what the diagnostics count."""
+
+    every: dict[str, Any]  # topic -> payloads of every sample
+    ok: npt.NDArray[np.bool_]  # an Imu was published for the sample
+    ok_payloads: dict[str, Any]  # topic -> payloads of the published samples
+    clamped: npt.NDArray[np.bool_]  # (n, axes)
+    invalid: npt.NDArray[np.bool_]  # (n, axes): the pair has no rate
+    rates: npt.NDArray[np.float64]  # (n, axes), applied
+    estimates: npt.NDArray[np.float64]  # (n, axes)
+    sensed_k: npt.NDArray[np.float64]
+
+
+def _one_axis_block(
+    sim: FmGyroSimulator, enc: _Encoder, stamps: npt.NDArray[np.int64], cmd: Any
+) -> _Block:
+    m = sim.simulate(cmd)
+    ok = m.valid
+    est_ok = m.rate_estimate_rad_s[ok]
+    stamps_ok = stamps[ok]
+    return _Block(
+        every={
+            SPIN_RATE_CMD: enc.vector_on_axis(stamps, cmd),
+            MODAL_FREQUENCIES: enc.frequencies(stamps, m),
+            IMU_TEMPERATURE: enc.temperature(stamps, m),
+        },
+        ok=ok,
+        ok_payloads={
+            IMU_DATA_RAW: enc.imu(stamps_ok, est_ok, m.rate_variance[ok]),
+            # rate_estimator's own variance: from the measured pair, not the true one.
+            RATE_ESTIMATE: enc.imu(
+                stamps_ok,
+                est_ok,
+                enc.estimator.variance_from_pair(m.lower_hz[ok], m.upper_hz[ok]),
+            ),
+        },
+        clamped=m.clamped[:, None],
+        invalid=~m.valid[:, None],
+        rates=m.rate_rad_s[:, None],
+        estimates=m.rate_estimate_rad_s[:, None],
+        sensed_k=m.temperature_k if m.temperature_k is not None else np.full(stamps.size, 300.0),
+    )
+
+
+def _three_axis_block(
+    unit: ThreeAxisGyro,
+    enc: _Encoder,
+    estimators: list[RateEstimator],
+    stamps: npt.NDArray[np.int64],
+    cmd: Any,
+) -> _Block:
+    body = np.column_stack([cmd, cmd, cmd])
+    ms = unit.simulate(body)
+    valid = np.column_stack([m.valid for m in ms])
+    ok = np.asarray(valid.any(axis=1))
+    est = np.column_stack([np.where(m.valid, m.rate_estimate_rad_s, 0.0) for m in ms])[ok]
+    own = np.zeros((int(ok.sum()), 9))
+    online = np.zeros_like(own)
+    for i, (m, e) in enumerate(zip(ms, estimators, strict=True)):
+        v = valid[ok, i]
+        own[:, 4 * i] = np.where(v, m.rate_variance[ok], UNMEASURED_VARIANCE)
+        var = e.variance_from_pair(m.lower_hz[ok], m.upper_hz[ok])
+        online[:, 4 * i] = np.where(v, var, UNMEASURED_VARIANCE)
+    every = {
+        SPIN_RATE_CMD: encode_vector3_stamped(stamps, enc.frame_id, body),
+        IMU_TEMPERATURE: enc.temperature(stamps, ms[0]),
+    }
+    for a, m in zip(AXES, ms, strict=True):
+        every[axis_frequencies_topic(a)] = enc.frequencies(stamps, m)
+    return _Block(
+        every=every,
+        ok=ok,
+        ok_payloads={
+            IMU_DATA_RAW: enc.imu_axes(stamps[ok], est, own),
+            RATE_ESTIMATE: enc.imu_axes(stamps[ok], est, online),
+        },
+        clamped=np.column_stack([m.clamped for m in ms]),
+        invalid=~valid,
+        rates=np.column_stack([m.rate_rad_s for m in ms]),
+        estimates=np.column_stack([m.rate_estimate_rad_s for m in ms]),
+        sensed_k=ms[0].temperature_k
+        if ms[0].temperature_k is not None
+        else np.full(stamps.size, 300.0),
+    )
+
+
+def simulated_topics(config: GyroConfig) -> tuple[str, ...]:
+    """The topics ``simulate_bag`` writes: the one-axis set, or the unit's."""
+    if not config.three_axes:
+        return RECORDED_TOPICS
+    axes = tuple(axis_frequencies_topic(a) for a in AXES)
+    return tuple(t for t in RECORDED_TOPICS if t != MODAL_FREQUENCIES) + axes
 
 
 def simulate_bag(
@@ -274,12 +441,20 @@ def simulate_bag(
     t_start = time.perf_counter()
     n = sample_count(duration_s, config.publish_rate)
     period = period_ns(config.publish_rate)
-    sim = make_simulator(config)  # validates the operating point before the bag exists
+    # Both validate the operating point(s) before the bag exists.
     enc = _Encoder(config)
+    run: Callable[[npt.NDArray[np.int64], Any], _Block]
+    if config.three_axes:
+        unit = make_unit(config)
+        estimators = [estimator_for(config, op) for op in unit.setup.ops]
+        run = lambda stamps, cmd: _three_axis_block(unit, enc, estimators, stamps, cmd)  # noqa: E731
+    else:
+        sim = make_simulator(config)
+        run = lambda stamps, cmd: _one_axis_block(sim, enc, stamps, cmd)  # noqa: E731
     if block < 1:
         msg = f"block {block}; allowed: >= 1 sample"
         raise BagError(msg)
-    topics = RECORDED_TOPICS
+    topics = simulated_topics(config)
     counts = dict.fromkeys(topics, 0)
     clamped_total = invalid_total = 0
     with BagWriter(output, chunk_size_bytes=chunk_size_bytes) as bag:
@@ -288,83 +463,76 @@ def simulate_bag(
         for topic in topics:
             bag.add_topic(topic, TOPIC_TYPES[topic], qos=[RELIABLE_QOS])
         diag_counts = {"clamped": 0, "invalid": 0}
+        width = 3 if config.three_axes else 1
+        diag_axes = np.zeros(width, dtype=np.int64)
         totals = {"published": 0, "invalid": 0, "clamped": 0}
         next_diag_ns = start_ns + NS_PER_S
         for first in range(0, n, block):
             count = min(block, n - first)
             stamps = start_ns + np.arange(first, first + count, dtype=np.int64) * period
             cmd = commanded_rates(config, first, count)
-            m = sim.simulate(cmd)
-            ok = m.valid
-            est_ok = m.rate_estimate_rad_s[ok]
+            b = run(stamps, cmd)
+            ok = b.ok
+            clamped = np.asarray(b.clamped.any(axis=1))
+            invalid = np.asarray(b.invalid.any(axis=1))
             stamps_ok = stamps[ok]
-            payloads = {
-                SPIN_RATE_CMD: enc.vector_on_axis(stamps, cmd),
-                MODAL_FREQUENCIES: enc.frequencies(stamps, m),
-                IMU_DATA_RAW: enc.imu(stamps_ok, est_ok, m.rate_variance[ok]),
-                IMU_TEMPERATURE: enc.temperature(stamps, m),
-                # rate_estimator's own variance: from the measured pair, not the true one.
-                RATE_ESTIMATE: enc.imu(
-                    stamps_ok,
-                    est_ok,
-                    enc.estimator.variance_from_pair(m.lower_hz[ok], m.upper_hz[ok]),
-                ),
-            }
             # Interleave the topics in slices of time, as a recorder would: a bag cut short
             # then holds every topic up to about the same stamp.
             cut = np.searchsorted(stamps_ok, stamps[::_SLICE])
             bounds = [*range(0, count, _SLICE), count]
             for j in range(len(bounds) - 1):
-                a, b = bounds[j], bounds[j + 1]
-                a_ok, b_ok = int(cut[j]), int(cut[j + 1]) if j + 1 < len(cut) else stamps_ok.size
-                for topic in (SPIN_RATE_CMD, MODAL_FREQUENCIES, IMU_TEMPERATURE):
-                    bag.write_many(topic, stamps[a:b], payloads[topic][a:b])
-                if b_ok > a_ok:
+                a, e = bounds[j], bounds[j + 1]
+                a_ok, e_ok = int(cut[j]), int(cut[j + 1]) if j + 1 < len(cut) else stamps_ok.size
+                for topic, payloads in b.every.items():
+                    bag.write_many(topic, stamps[a:e], payloads[a:e])
+                if e_ok > a_ok:
                     for topic in (IMU_DATA_RAW, RATE_ESTIMATE):
-                        bag.write_many(topic, stamps_ok[a_ok:b_ok], payloads[topic][a_ok:b_ok])
-            counts[SPIN_RATE_CMD] += count
-            counts[MODAL_FREQUENCIES] += count
-            counts[IMU_TEMPERATURE] += count
+                        bag.write_many(topic, stamps_ok[a_ok:e_ok], b.ok_payloads[topic][a_ok:e_ok])
+            for topic in b.every:
+                counts[topic] += count
             counts[IMU_DATA_RAW] += int(ok.sum())
             counts[RATE_ESTIMATE] += int(ok.sum())
-            clamped_total += int(m.clamped.sum())
-            invalid_total += int((~ok).sum())
+            clamped_total += int(clamped.sum())
+            invalid_total += int(invalid.sum())
             # Diagnostics once per second of stamps, from the samples up to that second.
             edges = stamps[-1] >= next_diag_ns
             pos = 0
             while edges:
                 upto = int(np.searchsorted(stamps, next_diag_ns, side="right"))
                 seg = slice(pos, upto)
-                diag_counts["clamped"] += int(m.clamped[seg].sum())
-                diag_counts["invalid"] += int((~ok[seg]).sum())
-                totals["clamped"] += int(m.clamped[seg].sum())
-                totals["invalid"] += int((~ok[seg]).sum())
+                diag_counts["clamped"] += int(clamped[seg].sum())
+                diag_counts["invalid"] += int(invalid[seg].sum())
+                diag_axes += b.invalid[seg].sum(axis=0)
+                totals["clamped"] += int(clamped[seg].sum())
+                totals["invalid"] += int(invalid[seg].sum())
                 totals["published"] += int(ok[seg].sum())
                 last = upto - 1
                 if last >= 0:
                     payload = _diagnostics_payload(
                         config,
                         next_diag_ns,
-                        rate_rad_s=float(m.rate_rad_s[last]),
+                        rates_rad_s=tuple(float(r) for r in b.rates[last]),
                         command_rad_s=float(cmd[last]),
-                        estimate_rad_s=float(m.rate_estimate_rad_s[last]),
-                        temperature_k=300.0
-                        if m.temperature_k is None
-                        else float(m.temperature_k[last]),
+                        estimates_rad_s=tuple(float(r) for r in b.estimates[last]),
+                        clamped=tuple(bool(c) for c in b.clamped[last]),
+                        temperature_k=float(b.sensed_k[last]),
                         counts=diag_counts,
+                        invalid_axes=tuple(int(k) for k in diag_axes),
                         totals=totals,
                     )
                     bag.write(DIAGNOSTICS, next_diag_ns, payload)
                     counts[DIAGNOSTICS] += 1
                 diag_counts = {"clamped": 0, "invalid": 0}
+                diag_axes = np.zeros(width, dtype=np.int64)
                 pos = upto
                 next_diag_ns += NS_PER_S
                 edges = stamps[-1] >= next_diag_ns
-            totals["clamped"] += int(m.clamped[pos:].sum())
-            totals["invalid"] += int((~ok[pos:]).sum())
+            totals["clamped"] += int(clamped[pos:].sum())
+            totals["invalid"] += int(invalid[pos:].sum())
             totals["published"] += int(ok[pos:].sum())
-            diag_counts["clamped"] += int(m.clamped[pos:].sum())
-            diag_counts["invalid"] += int((~ok[pos:]).sum())
+            diag_counts["clamped"] += int(clamped[pos:].sum())
+            diag_counts["invalid"] += int(invalid[pos:].sum())
+            diag_axes += b.invalid[pos:].sum(axis=0)
             if progress is not None:
                 progress(count)
     return SimulationResult(
@@ -382,6 +550,8 @@ __all__ = [
     "SimulationResult",
     "commanded_rates",
     "make_simulator",
+    "make_unit",
+    "simulated_topics",
     "sample_count",
     "simulate_bag",
 ]

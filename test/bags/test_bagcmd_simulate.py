@@ -12,14 +12,16 @@ from _resimulate import resimulate
 from cberb_ros import cli
 from cberb_ros.bags import BagReader, decode_imu, decode_vector3_stamped
 from cberb_ros.bags.cdr import typestore
-from cberb_ros.bags.config import KEY_PARAMETERS, GyroConfig
+from cberb_ros.bags.config import KEY_OPERATING_POINT, KEY_PARAMETERS, GyroConfig
 from cberb_ros.bags.simulate import (
     DEFAULT_START_NS,
     commanded_rates,
     make_simulator,
+    make_unit,
     simulate_bag,
 )
 from cberb_ros.interfaces import (
+    AXES,
     DIAGNOSTICS,
     GYRO_TOPICS,
     IMU_DATA_RAW,
@@ -29,6 +31,7 @@ from cberb_ros.interfaces import (
     RECORDED_TOPICS,
     SPIN_RATE_CMD,
     TOPIC_TYPES,
+    axis_frequencies_topic,
     period_ns,
 )
 from cberb_ros.sensor import RateEstimator, RateProfile
@@ -234,3 +237,116 @@ def test_simulate_replay_and_the_cli_do_not_import_rclpy() -> None:
         "assert not bad, bad"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+# The three-axis unit -------------------------------------------------------------------------
+def test_xyz_simulate_writes_each_axis_and_matches_the_unit_step_by_step(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """`cberb simulate --sensitive-axis xyz`: three frequency topics, one Imu with the three
+    rates and variances, each gyro's own device; the unit's per-sample path (gyro_sim's)
+    gives the same numbers bit for bit."""
+    out = run_json(
+        capsys,
+        "simulate",
+        "--profile",
+        "sine",
+        "--amplitude",
+        "1.5",
+        "--period",
+        "0.7",
+        "--duration",
+        "1.5",
+        "--rate",
+        "250",
+        "--seed",
+        "3",
+        "--sensitive-axis",
+        "xyz",
+        "--device-spread",
+        "0.002",
+        "--misalignment-std",
+        "1e-3",
+        "--set",
+        "misalignment_rad=1e-3,0,0,0,0,-1e-3",
+        "--output",
+        str(tmp_path / "b"),
+        "--quiet",
+    )
+    axes = [axis_frequencies_topic(a) for a in AXES]
+    assert out["messages"] == {
+        SPIN_RATE_CMD: 375,
+        **dict.fromkeys(axes, 375),
+        IMU_DATA_RAW: 375,
+        RATE_ESTIMATE: 375,
+        DIAGNOSTICS: 1,
+        IMU_TEMPERATURE: 375,
+    }
+    with BagReader(tmp_path / "b") as reader:
+        raw = reader.read_messages()
+        config = GyroConfig.from_custom_data(reader.read_custom_data())
+    assert config.three_axes and config.device_spread == 0.002
+    assert config.misalignment_rad == (1e-3, 0.0, 0.0, 0.0, 0.0, -1e-3)
+    unit = make_unit(config)
+    period = period_ns(config.publish_rate)
+    steps = []
+    for k in range(375):
+        r = config.profile.at(k * period / 1e9)
+        steps.append(unit.step(r, r, r))
+    imu = decode_imu(raw[IMU_DATA_RAW].payloads)
+    est = decode_imu(raw[RATE_ESTIMATE].payloads)
+    for i, topic in enumerate(axes):
+        xyz = decode_vector3_stamped(raw[topic].payloads).xyz
+        np.testing.assert_array_equal([s[i].lower_hz for s in steps], xyz[:, 0])
+        np.testing.assert_array_equal([s[i].upper_hz for s in steps], xyz[:, 1])
+        np.testing.assert_array_equal([s[i].whirl for s in steps], xyz[:, 2])
+        np.testing.assert_array_equal(
+            [s[i].rate_estimate_rad_s for s in steps], imu.angular_velocity_rad_s[:, i]
+        )
+        np.testing.assert_array_equal(
+            est.angular_velocity_rad_s[:, i], imu.angular_velocity_rad_s[:, i]
+        )
+        # Each gyro's own variance (the unit's step refreshes it within 0.1 %).
+        np.testing.assert_allclose(
+            [s[i].rate_variance for s in steps], imu.angular_velocity_cov[:, 4 * i], rtol=3e-3
+        )
+        estimator = RateEstimator(unit.setup.ops[i], config.noise)
+        np.testing.assert_array_equal(
+            est.angular_velocity_cov[:, 4 * i], estimator.variance_from_pair(xyz[:, 0], xyz[:, 1])
+        )
+    assert len({float(imu.angular_velocity_cov[-1, 4 * i]) for i in range(3)}) == 3
+    store = typestore()
+    diag = store.deserialize_cdr(raw[DIAGNOSTICS].payloads[0], TOPIC_TYPES[DIAGNOSTICS])
+    values = {kv.key: kv.value for kv in diag.status[0].values}
+    assert values["sensitive_axis"] == "xyz"
+    for i, a in enumerate(AXES):
+        assert float(values[f"{a}.vdc_drive_v"]) == pytest.approx(unit.setup.ops[i].vdc_drive)
+    op_summary = json.loads(BagReader(tmp_path / "b").read_custom_data()[KEY_OPERATING_POINT])
+    assert op_summary["axes"]["z"]["misalignment_rad"] == list(unit.setup.angles_rad(2))
+
+
+def test_xyz_refused_device_names_its_axis(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    code = cli.main(
+        [
+            "simulate",
+            "--profile",
+            "sine",
+            "--duration",
+            "0.1",
+            "--sensitive-axis",
+            "xyz",
+            "--device-spread",
+            "0.05",
+            "--seed",
+            "1",
+            "--output",
+            str(tmp_path / "b"),
+            "--quiet",
+        ]
+    )
+    _, err = capsys.readouterr()
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert "axis x (device_spread=0.05, seed=1)" in err
+    assert not (tmp_path / "b").exists()

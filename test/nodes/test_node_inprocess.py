@@ -659,3 +659,49 @@ def test_xyz_refusals_name_the_axis(ros: Ros) -> None:
     assert not r.successful and "start-up" in r.reason
     (r,) = ros.set_params(f"{ros.ns}/gyro_sim", sensitive_axis="y")
     assert r.successful
+
+
+def test_xyz_gyro_sim_is_cberb_simulate_bit_for_bit(ros: Ros, tmp_path: Any) -> None:
+    """For one seed the running node's three frequency streams and its Imu are the bag
+    `cberb simulate` writes for the same settings, sample for sample."""
+    from cberb_ros.bags import BagReader, decode_imu, decode_vector3_stamped
+    from cberb_ros.bags.config import GyroConfig
+    from cberb_ros.bags.simulate import simulate_bag
+    from cberb_ros.interfaces import IMU_DATA_RAW, axis_frequencies_topic
+
+    params = {
+        **_XYZ,
+        "misalignment_std_rad": 1e-3,
+        "profile": "sine",
+        "profile_amplitude": 2.0,
+        "profile_period": 1.5,
+    }
+    ros.gyro_sim(**params)
+    freq = {a: ros.collect(Vector3Stamped, f"modal_frequencies/{a}") for a in "xyz"}
+    imu = ros.collect(Imu, "imu/data_raw")
+    assert ros.spin_until(lambda: all(len(freq[a]) > 150 for a in "xyz") and len(imu) > 150, 20.0)
+    config = GyroConfig.from_parameters(params, source="simulate")
+    simulate_bag(tmp_path / "b", config, duration_s=20.0)
+    with BagReader(tmp_path / "b") as reader:
+        raw = reader.read_messages()
+    period = 5_000_000
+    for a in "xyz":
+        bag = decode_vector3_stamped(raw[axis_frequencies_topic(a)].payloads).xyz
+        got = np.array([(m.vector.x, m.vector.y, m.vector.z) for m in freq[a]])
+        stamps = np.array([_stamp_ns(m) for m in freq[a]])
+        k0 = int(np.flatnonzero(bag[:, 0] == got[0, 0])[0])
+        k = k0 + (stamps - stamps[0]) // period
+        np.testing.assert_array_equal(bag[k], got)
+    sim_imu = decode_imu(raw[IMU_DATA_RAW].payloads)
+    x = freq["x"]
+    k0 = int(
+        np.flatnonzero(
+            decode_vector3_stamped(raw[axis_frequencies_topic("x")].payloads).xyz[:, 0]
+            == x[0].vector.x
+        )[0]
+    )
+    t0 = _stamp_ns(x[0]) - k0 * period  # the node's first sample
+    rel = (np.array([_stamp_ns(m) for m in imu]) - t0) // period
+    np.testing.assert_array_equal(
+        sim_imu.angular_velocity_rad_s[rel], np.array([_rates(m) for m in imu])
+    )
