@@ -6,7 +6,8 @@ import argparse
 from typing import Any
 
 from .argtypes import add_bias_options, finite_float
-from .sensor.budget import DEFAULT_RATE_RAD_S, budget
+from .interfaces import AXES, THREE_AXES
+from .sensor.budget import DEFAULT_RATE_RAD_S, budget, cross_axis
 from .sensor.settings import (
     noise_from,
     operating_point_from,
@@ -14,6 +15,7 @@ from .sensor.settings import (
     thermal_from,
     values_from_options,
 )
+from .sensor.three_axis import axes_setup
 
 __all__ = ["cmd_budget", "register"]
 
@@ -38,6 +40,8 @@ def cmd_budget(args: argparse.Namespace) -> dict[str, Any]:
     out["vdc_drive_v"] = op.vdc_drive
     out["vdc_sense_v"] = op.vdc_sense
     out["mode_match"] = bool(values["mode_match"])
+    if values["sensitive_axis"] == THREE_AXES:
+        out["axes"] = _axes(values, args.omega)
     if not args.json:
         terms = out.pop("terms")
         out.pop("sensitivities")
@@ -52,6 +56,37 @@ def cmd_budget(args: argparse.Namespace) -> dict[str, Any]:
     return out
 
 
+def _axes(values: dict[str, Any], omega: float) -> dict[str, Any]:
+    """Per gyro of the three-axis unit: its point, its noise totals, its cross-axis error."""
+    setup = axes_setup(values)
+    cross = cross_axis(setup, omega)
+    out: dict[str, Any] = {}
+    for i, (a, op) in enumerate(zip(AXES, setup.ops, strict=True)):
+        b = budget(
+            op,
+            noise_from(values),
+            thermal=thermal_from(values),
+            temperature=temperature_from(values),
+            rate_rad_s=omega,
+        )
+        row = dict(cross[a])
+        worst = row.pop("worst")
+        out[a] = {
+            "vdc_drive_v": op.vdc_drive,
+            "vdc_sense_v": op.vdc_sense,
+            "pull_in_drive_v": op.drive.pull_in_v,
+            "pull_in_sense_v": op.sense.pull_in_v,
+            "arw_rad_s_per_sqrt_hz": b.arw_rad_s_per_sqrt_hz,
+            "bias_instability_rad_s": b.bias_instability_rad_s,
+            "rate_random_walk_rad_s_per_sqrt_s": b.rate_random_walk_rad_s_per_sqrt_s,
+            "grade": b.grade,
+            "misalignment_rad": list(setup.angles_rad(i)),
+            "cross_axis_rad_s_per_rad_s": row,
+            "cross_axis_worst_rad_s_per_rad_s": worst,
+        }
+    return out
+
+
 def register(sub: Any, common: argparse.ArgumentParser) -> None:
     """Add ``budget`` to the ``cberb`` parser."""
     p = sub.add_parser(
@@ -61,7 +96,9 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
         description=(
             "Predict each error source's angle random walk, bias instability and rate "
             "random walk at the operating point (IEEE Std 952 terms), and the temperature "
-            "coefficients. --set takes every gyro_sim setting (see docs/nodes.md)."
+            "coefficients. --set takes every gyro_sim setting (see docs/nodes.md); with "
+            "--set sensitive_axis=xyz each gyro of the three-axis unit is reported under "
+            "'axes', with its cross-axis error."
         ),
     )
     add_bias_options(

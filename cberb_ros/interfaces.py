@@ -30,6 +30,8 @@ __all__ = [
     "NS_PER_S",
     "RATE_ESTIMATE",
     "RECORDED_TOPICS",
+    "RECORD_TOPICS",
+    "absent_layout",
     "SPIN_RATE_CMD",
     "TEMPERATURE",
     "TEMPERATURE_INPUT",
@@ -86,9 +88,22 @@ def frequencies_topics(sensitive_axis: str) -> tuple[str, ...]:
     return (MODAL_FREQUENCIES,)
 
 
-# What ``cberb record`` subscribes by default: the one-axis topics and the three-axis ones
-# (a topic nobody publishes is listed as missing, not an error).
+# The three-axis unit's frequency topics, one per gyro; ``cberb record`` subscribes them as
+# well as the one-axis ``/modal_frequencies`` (RECORD_TOPICS), whichever layout runs.
 AXIS_FREQUENCIES = tuple(axis_frequencies_topic(a) for a in AXES)
+RECORD_TOPICS = (*RECORDED_TOPICS, *AXIS_FREQUENCIES)
+
+
+def absent_layout(recorded: set[str] | dict[str, int]) -> tuple[str, ...]:
+    """The frequency topics of the layout a recording did not see (not "missing"): the
+    three axes' when ``/modal_frequencies`` came, the one-axis topic when an axis' came."""
+    if any(t in recorded for t in AXIS_FREQUENCIES):
+        return (MODAL_FREQUENCIES,)
+    if MODAL_FREQUENCIES in recorded:
+        return AXIS_FREQUENCIES
+    return ()
+
+
 TOPIC_TYPES = {
     SPIN_RATE_CMD: VECTOR3_STAMPED,
     MODAL_FREQUENCIES: VECTOR3_STAMPED,

@@ -17,7 +17,7 @@ from typing import Any
 from cberb_ros.argtypes import add_bias_options, non_negative_float, positive_float, setting_value
 from cberb_ros.bags.config import GyroConfig, command_line
 from cberb_ros.bags.errors import BagError
-from cberb_ros.interfaces import RECORDED_TOPICS
+from cberb_ros.interfaces import RECORD_TOPICS
 from cberb_ros.sensor.profiles import PROFILE_KINDS
 from cberb_ros.sensor.settings import (
     GYRO_SIM,
@@ -272,7 +272,7 @@ def cmd_record(args: argparse.Namespace) -> dict[str, Any]:
     if out.exists():
         msg = f"{out}: exists already; a bag is only recorded into a new directory"
         raise BagCommandError(msg)
-    topics = [t if t.startswith("/") else "/" + t for t in (args.topics or RECORDED_TOPICS)]
+    topics = [t if t.startswith("/") else "/" + t for t in (args.topics or RECORD_TOPICS)]
     recorder = _ros("recorder")
     import os
 
@@ -450,7 +450,7 @@ def _add_record(sub: Any, common: argparse.ArgumentParser) -> None:
         "--topics",
         nargs="+",
         metavar="TOPIC",
-        help=f"topics to record (default: {' '.join(RECORDED_TOPICS)})",
+        help=f"topics to record (default: {' '.join(RECORD_TOPICS)})",
     )
     p.add_argument("--quiet", action="store_true", help="no progress line")
     p.set_defaults(handler=cmd_record)

@@ -39,12 +39,14 @@ from ..bags.errors import BagError
 from ..bags.metadata import QosProfile
 from ..bags.writer import BagWriter
 from ..interfaces import (
+    AXIS_FREQUENCIES,
     DIAGNOSTICS,
     GYRO_SIM_NODE,
     IMU_DATA_RAW,
     MODAL_FREQUENCIES,
     NS_PER_S,
-    RECORDED_TOPICS,
+    RECORD_TOPICS,
+    absent_layout,
 )
 from ..sensor.settings import GYRO_SIM, for_node, values_from_diagnostics
 from ._startup import stop_signals
@@ -57,7 +59,7 @@ _DISCOVERY_PERIOD_S = 0.2
 # gyro_sim's parameter service normally answers within a second of its topics appearing;
 # after this long the recorder falls back to the diagnostics.
 _PARAMETER_TIMEOUT_S = 5.0
-_CONFIG_NODES_TOPICS = (MODAL_FREQUENCIES, IMU_DATA_RAW)
+_CONFIG_NODES_TOPICS = (MODAL_FREQUENCIES, *AXIS_FREQUENCIES, IMU_DATA_RAW)
 DEFAULT_GYRO_NODE = GYRO_SIM_NODE
 # At the end of a short recording the parameter answer may still be on its way.
 _FINAL_CONFIG_WAIT_S = 3.0
@@ -123,6 +125,8 @@ def _parameter_value(value: Any) -> Any:
         return float(value.double_value)
     if t == ParameterType.PARAMETER_STRING:
         return str(value.string_value)
+    if t == ParameterType.PARAMETER_DOUBLE_ARRAY:
+        return [float(v) for v in value.double_array_value]
     return None
 
 
@@ -310,7 +314,7 @@ class RecorderNode(Node):
 def record(
     output: str | Path,
     *,
-    topics: Sequence[str] = RECORDED_TOPICS,
+    topics: Sequence[str] = RECORD_TOPICS,
     duration_s: float | None = None,
     progress_period_s: float = 0.5,
     command: str = "",
@@ -384,7 +388,7 @@ def record(
         "output": str(writer.path),
         "messages": counts,
         "message_count": sum(counts.values()),
-        "missing_topics": [t for t in topics if t not in counts],
+        "missing_topics": [t for t in topics if t not in counts and t not in absent_layout(counts)],
         "recording_s": (time.time_ns() - first) / NS_PER_S if first else 0.0,
         "elapsed_s": time.monotonic() - started,
         "operating_point_from": config_source,

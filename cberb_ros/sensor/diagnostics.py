@@ -18,7 +18,7 @@ from ..model.errors import CberbError
 from ..model.gyroscopic import coupled_frequencies, split_slope_hz_per_rad_s
 from ..model.reduced import OperatingPoint
 from ..model.thermal import ThermalProperties
-from .budget import budget
+from .budget import budget, cross_axis
 from .estimation import RateEstimator
 from .noise import NoiseSettings
 from .operating import NEAR_INSTABILITY_FRACTION, instability_onset_rad_s, max_rate_rad_s
@@ -295,6 +295,14 @@ def diagnose(
     return Diagnosis(DiagnosticLevel(level), message, regime, tuple(values))
 
 
+@lru_cache(maxsize=8)
+def _cross_axis(setup: AxesSetup) -> dict[str, dict[str, float]] | None:
+    try:
+        return cross_axis(setup)
+    except (CberbError, ArithmeticError):
+        return None
+
+
 # The keys each gyro of the three-axis unit reports under its prefix (``x.vdc_drive_v``).
 AXIS_KEYS = (
     "regime",
@@ -330,8 +338,10 @@ def diagnose_axes(
     each gyro adds ``AXIS_KEYS`` under its prefix (``y.vdc_drive_v``: its own matched drive
     bias), its misalignment angles (``y.misalignment_rad``: toward x, toward z; not where
     ``misalignment`` is False, as for rate_estimator, which does not know them), its last
-    estimate and, from its device, ``y.beam_width_m`` and ``y.beam_thickness_m`` (the two
-    dimensions that set the sense and drive stiffness).
+    estimate, its worst cross-axis error (``y.cross_axis_rad_s_per_rad_s``, rad/s per rad/s
+    of rate perpendicular to it, ``budget.cross_axis``) and, from its device,
+    ``y.beam_width_m`` and ``y.beam_thickness_m`` (the two dimensions that set the sense
+    and drive stiffness).
     """
 
     level = max(d.level for d in per_axis)
@@ -342,12 +352,15 @@ def diagnose_axes(
     head = per_axis[0].regime if len(regimes) == 1 else "/".join(d.regime for d in per_axis)
     message = head if not noted else f"{head}: " + "; ".join(noted)
     values: list[tuple[str, str]] = list(per_axis[0].values)
+    cross = _cross_axis(setup) if misalignment else None
     for i, (a, d) in enumerate(zip(AXES, per_axis, strict=True)):
         own = d.as_dict()
         values.extend((f"{a}.{k}", own[k]) for k in AXIS_KEYS if k in own)
         if misalignment:
             angles = setup.angles_rad(i)
             values.append((f"{a}.misalignment_rad", ",".join(_fmt(v) for v in angles)))
+            if cross is not None:
+                values.append((f"{a}.cross_axis_rad_s_per_rad_s", _fmt(cross[a]["worst"])))
         if estimates_rad_s is not None:
             values.append((f"{a}.rate_estimate_rad_s", _fmt(estimates_rad_s[i])))
         dev = setup.devices[i]

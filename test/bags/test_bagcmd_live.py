@@ -341,3 +341,61 @@ def test_recording_replays_with_its_operating_point_from_each_source(tmp_path: P
         for topic in ("/rate_estimate", "/imu/data_raw"):
             assert agree[topic]["matched"] > 100, (expected, topic, agree[topic])
             assert agree[topic]["max_abs_diff_rad_s"] == 0.0, (expected, topic, agree[topic])
+
+
+def test_record_of_the_three_axis_unit_keeps_each_axis(tmp_path: Path) -> None:
+    """gyro_sim and rate_estimator with sensitive_axis xyz: `cberb record` takes the three
+    frequency topics (not missing /modal_frequencies), the configuration rebuilds the unit,
+    and re-running it from the seed gives every recorded pair of every axis bit for bit."""
+    from cberb_ros.bags.simulate import make_unit
+    from cberb_ros.interfaces import NS_PER_S, axis_frequencies_topic, period_ns
+
+    domain = _domain(3)
+    xyz = ["-p", "sensitive_axis:=xyz", "-p", "device_spread:=0.002"]
+    procs = [
+        Proc([_script("gyro_sim"), "--ros-args", *GYRO_ARGS, *xyz], domain, tmp_path / "g.log"),
+        Proc(
+            [_script("rate_estimator"), "--ros-args", "-p", "seed:=11", *xyz],
+            domain,
+            tmp_path / "e.log",
+        ),
+    ]
+    bag = tmp_path / "rec"
+    try:
+        rec = Proc([_script("cberb"), "record", str(bag), "--json"], domain, tmp_path / "r.log")
+        rec.wait_for(_recorded_enough(rec, 1500), "topics and 1500 messages recorded")
+        code, out = rec.stop(signal.SIGINT)
+    finally:
+        for p in procs:
+            p.stop()
+    assert code == 0, rec.lines[-5:]
+    result = json.loads(out)
+    axes = [axis_frequencies_topic(a) for a in "xyz"]
+    assert set(result["messages"]) >= {*axes, "/imu/data_raw", "/rate_estimate"}
+    assert result["missing_topics"] == ["/spin_rate_cmd"]
+    with BagReader(bag) as reader:
+        config = GyroConfig.from_custom_data(reader.read_custom_data())
+        raw = reader.read_messages()
+    assert config.three_axes and config.device_spread == 0.002 and config.seed == 11
+    period = period_ns(config.publish_rate)
+    unit = make_unit(config)
+    recorded = {t: decode_vector3_stamped(raw[t].payloads) for t in axes}
+    first = recorded[axes[0]]
+    span = 40_000
+    rates = config.profile(np.arange(span) * period / NS_PER_S)
+    ms = unit.simulate(np.column_stack([rates, rates, rates]))
+    k0 = int(np.flatnonzero(ms[0].lower_hz == first.xyz[0, 0])[0])
+    t0 = int(first.stamp_ns[0]) - k0 * period
+    for m, t in zip(ms, axes, strict=True):
+        f = recorded[t]
+        k = (f.stamp_ns - t0) // period
+        np.testing.assert_array_equal(m.lower_hz[k], f.xyz[:, 0])
+        np.testing.assert_array_equal(m.whirl[k], f.xyz[:, 2])
+    # rate_estimator (same axes, seed, spread) published what gyro_sim did, per stamp.
+    own = decode_imu(raw["/imu/data_raw"].payloads)
+    est = decode_imu(raw["/rate_estimate"].payloads)
+    by_stamp = {int(s): i for i, s in enumerate(own.stamp_ns)}
+    both = [(by_stamp[int(s)], j) for j, s in enumerate(est.stamp_ns) if int(s) in by_stamp]
+    assert len(both) > 100
+    i, j = np.array(both).T
+    np.testing.assert_array_equal(own.angular_velocity_rad_s[i], est.angular_velocity_rad_s[j])

@@ -166,3 +166,40 @@ def test_unit_refuses_bad_body_rates() -> None:
         unit.simulate(np.zeros(5))
     with pytest.raises(ParameterError, match="not finite"):
         unit.simulate(np.array([[0.0, np.nan, 0.0]]))
+
+
+def test_cberb_budget_reports_each_gyro_and_its_cross_axis_error(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    import json
+
+    from cberb_ros import cli
+
+    code = cli.main(
+        [
+            "budget",
+            "--set",
+            "sensitive_axis=xyz",
+            "--set",
+            "device_spread=0.002",
+            "--set",
+            "seed=3",
+            "--set",
+            "misalignment_rad=1e-3,0,0,-2e-3,0,5e-4",
+            "--json",
+        ]
+    )
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    axes = json.loads(out)["axes"]
+    setup = axes_setup(
+        _values(device_spread=0.002, seed=3, misalignment_rad=(1e-3, 0, 0, -2e-3, 0, 5e-4))
+    )
+    for i, a in enumerate("xyz"):
+        assert axes[a]["vdc_drive_v"] == setup.ops[i].vdc_drive
+        assert axes[a]["misalignment_rad"] == list(setup.angles_rad(i))
+    # Closed form: m_ij times a unit scale factor (mode-matched, 10 rad/s).
+    assert_allclose(axes["x"]["cross_axis_rad_s_per_rad_s"]["y"], 1e-3, rtol=1e-6)
+    assert_allclose(axes["y"]["cross_axis_rad_s_per_rad_s"]["z"], -2e-3, rtol=1e-6)
+    assert_allclose(axes["z"]["cross_axis_worst_rad_s_per_rad_s"], 5e-4, rtol=1e-6)
+    assert axes["x"]["cross_axis_rad_s_per_rad_s"]["z"] == 0.0
