@@ -27,7 +27,7 @@ from cberb_ros.bags.reader import BagReader
 from cberb_ros.bags.replay import DEFAULT_BLOCK_SAMPLES, command_decoder, damaged_summary
 from cberb_ros.bags.replay_command import CommandStream, fit_profile_t0, plan_command
 from cberb_ros.bags.replay_metrics import IntArray, PeriodAccumulator
-from cberb_ros.bags.replay_source import find_gyro_topics
+from cberb_ros.bags.replay_source import axes_in, find_gyro_topics
 from cberb_ros.bags.stream import Columns, GrowingArray, Role, StampAligner
 from cberb_ros.interfaces import AXES, IMU, NS_PER_S
 from cberb_ros.sensor.allan import AllanAccumulator, AllanCurve, NoiseFit, curve_dict, fit_ieee952
@@ -72,8 +72,9 @@ class AllanReport:
         return out
 
 
-def predicted_budget(config: GyroConfig) -> dict[str, Any] | None:
-    """The noise budget (``cberb budget``) of the configuration a bag was made with.
+def predicted_budget(config: GyroConfig, axis: str = "x") -> dict[str, Any] | None:
+    """The noise budget (``cberb budget``) of the configuration a bag was made with (of a
+    three-axis unit: gyro ``axis``'s own operating point).
 
     The budget holds at the profile's rate where that is a constant one away from zero,
     else at the budget's default rate. None when the configuration's operating point or
@@ -94,8 +95,13 @@ def predicted_budget(config: GyroConfig) -> dict[str, Any] | None:
         rate = DEFAULT_RATE_RAD_S
     values = config.parameters()
     try:
+        op = (
+            config.axes_setup().ops[AXES.index(axis)]
+            if config.three_axes
+            else operating_point_from(values)
+        )
         b = budget(
-            operating_point_from(values),
+            op,
             noise_from(values),
             thermal=thermal_from(values),
             temperature=temperature_from(values),
@@ -118,8 +124,10 @@ def predicted_budget(config: GyroConfig) -> dict[str, Any] | None:
 
 
 def _choose_topic(reader: BagReader, topic: str | None) -> tuple[str, Any]:
-    """The Imu topic to analyse, and the gyro's topics when the bag is a gyro bag."""
+    """The Imu topic to analyse, and the gyro's topics when the bag is a gyro bag (of a
+    three-axis unit: its x gyro's, whose command and Imu topics the others share)."""
     imus = [t for t, info in reader.topics.items() if info.msgtype == IMU]
+    unit = next(iter(axes_in(reader.topics)), None)
     if topic is not None:
         name = topic if topic.startswith("/") else "/" + topic
         if name not in reader.topics:
@@ -129,12 +137,12 @@ def _choose_topic(reader: BagReader, topic: str | None) -> tuple[str, Any]:
             msg = f"{reader.path}: {name} is a {reader.topics[name].msgtype}; --topic takes {IMU}"
             raise BagError(msg)
         try:
-            gyro = find_gyro_topics(reader.topics, None, str(reader.path))
+            gyro = find_gyro_topics(reader.topics, None, str(reader.path), axis=unit)
         except BagError:
             gyro = None
         return name, gyro
     try:
-        gyro = find_gyro_topics(reader.topics, None, str(reader.path))
+        gyro = find_gyro_topics(reader.topics, None, str(reader.path), axis=unit)
     except BagError:
         gyro = None
     if gyro is not None:
@@ -182,7 +190,8 @@ def allan_bag(
             if custom.get(KEY_PARAMETERS)
             else None
         )
-        axis_name = axis or (config.sensitive_axis if config is not None else "x")
+        one_axis = config is not None and not config.three_axes
+        axis_name = axis or (config.sensitive_axis if config is not None and one_axis else "x")
         index = AXES.index(axis_name)
         counts = {t: i.message_count for t, i in reader.topics.items()}
         n_rate = counts[name]
@@ -255,7 +264,7 @@ def allan_bag(
         truncated=truncated,
         damage=damage,
         notes=notes,
-        budget=predicted_budget(config) if config is not None else None,
+        budget=predicted_budget(config, axis_name) if config is not None else None,
     )
 
 

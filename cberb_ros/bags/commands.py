@@ -18,7 +18,7 @@ from typing import Any
 from cberb_ros.argtypes import add_bias_options, non_negative_float, positive_float, setting_value
 from cberb_ros.bags.config import GyroConfig, command_line
 from cberb_ros.bags.errors import BagError
-from cberb_ros.interfaces import RECORD_TOPICS
+from cberb_ros.interfaces import AXES, RECORD_TOPICS
 from cberb_ros.sensor.profiles import PROFILE_KINDS
 from cberb_ros.sensor.settings import (
     GYRO_SIM,
@@ -186,12 +186,75 @@ def damage_line(command: str, bag: str, damaged: Mapping[str, Any]) -> str:
     )
 
 
+# Keys of a three-axis replay that belong to the bag, not to one gyro (kept at the top).
+_BAG_KEYS = (
+    "bag",
+    "source",
+    "seed",
+    "profile",
+    "publish_rate_hz",
+    "sensitive_axis",
+    "topics",
+    "truncated",
+    "truncation",
+    "recovered_message_count",
+    "operating_point_from",
+    "damaged",
+)
+
+
 def cmd_replay(args: argparse.Namespace) -> dict[str, Any]:
+    from cberb_ros.bags.reader import BagReader
+    from cberb_ros.bags.replay_source import axes_in
+
+    with BagReader(args.bag) as reader:
+        unit = axes_in(reader.topics)
+    if unit and args.axis is None and not args.topics:
+        return _replay_axes(args, unit)
+    return _replay_one(args, args.axis)
+
+
+def _replay_axes(args: argparse.Namespace, axes: tuple[str, ...]) -> dict[str, Any]:
+    """A three-axis unit's bag: each gyro replayed, its results under ``axes.<axis>``."""
+    per_axis: dict[str, Any] = {}
+    for a in axes:
+        plot = None
+        if args.plot:
+            path = Path(args.plot)
+            plot = str(path.with_name(f"{path.stem}_{a}{path.suffix or '.png'}"))
+        per_axis[a] = _replay_one(args, a, plot=plot, json_out=True)
+    first = per_axis[axes[0]]
+    out: dict[str, Any] = {k: first[k] for k in _BAG_KEYS if k in first}
+    out["axes"] = {
+        a: {k: v for k, v in r.items() if k not in _BAG_KEYS} for a, r in per_axis.items()
+    }
+    if args.json:
+        return out
+    lines: dict[str, Any] = {"bag": out["bag"], "sensitive_axis": out["sensitive_axis"]}
+    for a, r in per_axis.items():
+        for k, v in _replay_human(r).items():
+            if k != "bag":
+                lines[f"{a}: {k}"] = v
+    return lines
+
+
+def _replay_one(
+    args: argparse.Namespace,
+    axis: str | None,
+    *,
+    plot: str | None = None,
+    json_out: bool = False,
+) -> dict[str, Any]:
     from cberb_ros.bags.replay import plot_replay, replay_bag
 
     result = replay_bag(
-        args.bag, allan=not args.no_allan, flags=replay_flags(args), topics=args.topics
+        args.bag,
+        allan=not args.no_allan,
+        flags=replay_flags(args),
+        topics=args.topics,
+        axis=axis,
     )
+    args_plot = plot if plot is not None else args.plot
     out = result.as_dict()
     for note in result.notes:
         sys.stderr.write(f"cberb replay: {note}\n")
@@ -203,9 +266,9 @@ def cmd_replay(args: argparse.Namespace) -> dict[str, Any]:
     if out["damaged"]:
         sys.stderr.write(damage_line("replay", args.bag, out["damaged"]))
     out["plot"] = None
-    if args.plot:
-        out["plot"] = str(plot_replay(result, args.plot))
-    if not args.json:
+    if args_plot:
+        out["plot"] = str(plot_replay(result, args_plot))
+    if not args.json and not json_out:
         return _replay_human(out)
     return out
 
@@ -477,6 +540,11 @@ def _add_replay(sub: Any, common: argparse.ArgumentParser) -> None:
     p.add_argument("bag", metavar="BAG", help="bag directory or .mcap file")
     p.add_argument("--plot", metavar="FILE.png", help="write a plot of rates, errors, latency")
     p.add_argument("--no-allan", action="store_true", help="skip the Allan deviation")
+    p.add_argument(
+        "--axis",
+        choices=AXES,
+        help="one gyro of a three-axis unit's bag (default: each, under 'axes' in the JSON)",
+    )
     _operating_point_options(p)
     p.set_defaults(handler=cmd_replay)
 

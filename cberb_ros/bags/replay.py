@@ -59,11 +59,13 @@ from cberb_ros.bags.replay_metrics import (
 from cberb_ros.bags.replay_plot import PlotData, plot_replay
 from cberb_ros.bags.replay_source import (
     OperatingPointFlags,
+    axes_in,
     find_gyro_topics,
     resolve_config,
 )
 from cberb_ros.bags.stream import Columns, GrowingArray, Role, StampAligner
-from cberb_ros.interfaces import IMU_DATA_RAW, NS_PER_S, RATE_ESTIMATE
+from cberb_ros.interfaces import AXES, IMU_DATA_RAW, NS_PER_S, RATE_ESTIMATE
+from cberb_ros.model.reduced import OperatingPoint
 from cberb_ros.sensor.allan import AllanAccumulator, curve_dict, fit_ieee952
 from cberb_ros.sensor.estimation import RateEstimator
 from cberb_ros.sensor.operating import max_rate_rad_s
@@ -111,10 +113,16 @@ class ReplayResult:
     notes: tuple[str, ...] = ()
     steps_read: int = 0
     blocks: int = 0
+    axis: str | None = None  # the gyro of a three-axis unit replayed (None: one-axis bag)
 
     def damaged_summary(self) -> dict[str, Any] | None:
         """The ``damaged`` object: chunks dropped, byte ranges, messages lost (None: intact)."""
         return damaged_summary(self.damage)
+
+    @property
+    def op(self) -> OperatingPoint:
+        """The operating point replayed: the bag's, or its gyro ``axis``'s."""
+        return axis_operating_point(self.config, self.axis)
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready summary (no arrays of samples, except the Allan curve)."""
@@ -125,7 +133,7 @@ class ReplayResult:
             "profile": self.config.profile.kind,
             "publish_rate_hz": self.config.publish_rate,
             "sensitive_axis": self.config.sensitive_axis,
-            "operating_point": operating_point_summary(self.config.operating_point()),
+            "operating_point": operating_point_summary(self.op),
             "topics": dict(self.topics),
             "truncated": self.truncated,
             "truncation": list(self.truncation),
@@ -138,11 +146,21 @@ class ReplayResult:
             "operating_point_from": self.operating_point_from,
             "damaged": self.damaged_summary(),
         }
+        if self.axis is not None:
+            out["axis"] = self.axis
         out.update(self.metrics)
         out["messages_read"] = self.messages_read
         out["elapsed_s"] = self.elapsed_s
         out["messages_per_s"] = self.messages_read / self.elapsed_s if self.elapsed_s > 0 else None
         return out
+
+
+def axis_operating_point(config: GyroConfig, axis: str | None) -> OperatingPoint:
+    """The operating point of a bag's gyro: the configuration's, or gyro ``axis`` of an
+    ``xyz`` configuration (its own device and matched drive bias)."""
+    if axis is None or not config.three_axes:
+        return config.operating_point()
+    return config.axes_setup().ops[AXES.index(axis)]
 
 
 def damaged_summary(damage: Sequence[Damage]) -> dict[str, Any] | None:
@@ -249,12 +267,13 @@ class _Replay:
         *,
         keep_series: bool,
         allan: bool,
+        op: OperatingPoint | None = None,
     ) -> None:
         self.config = config
         self.command = command
         self.online_roles = online_roles  # role -> canonical topic
         self.online_topic = online_topic
-        self.max_rate = max_rate_rad_s(config.operating_point())
+        self.max_rate = max_rate_rad_s(config.operating_point() if op is None else op)
         self.samples = self.valid_samples = 0
         self.first_stamp: int | None = None
         self.last_stamp: int | None = None
@@ -436,8 +455,13 @@ def replay_bag(
     topics: Sequence[str] | None = None,
     block_samples: int | None = DEFAULT_BLOCK_SAMPLES,
     keep_series: bool | None = None,
+    axis: str | None = None,
 ) -> ReplayResult:
     """Replay a gyro bag offline and score it; see the module docstring.
+
+    A three-axis unit's bag (``sensitive_axis`` xyz) is replayed one gyro at a time:
+    ``axis`` picks its ``/modal_frequencies/<axis>``, its own operating point and that
+    axis of the Imu topics and of the command (``replay_axes`` does all three).
 
     Args:
         path: Bag directory or .mcap file.
@@ -448,23 +472,32 @@ def replay_bag(
         block_samples: Frequency samples per streamed block; None: the bag as one block.
         keep_series: Keep the full series in the result; None: for bags of up to
             ``KEEP_SERIES_SAMPLES`` samples.
+        axis: ``x``, ``y`` or ``z``: that gyro of a three-axis unit's bag.
 
     Raises:
         BagError: Missing path, not a bag, empty directory, no gyro topics, no operating
             point from the bag or the flags, or nothing of the frequency topic intact.
     """
     t_start = time.perf_counter()
+    if axis is not None and axis not in AXES:
+        msg = f"--axis {axis!r}; allowed: {', '.join(AXES)}"
+        raise BagError(msg)
     with BagReader(path) as reader:
         counts = {name: info.message_count for name, info in reader.topics.items()}
-        gyro = find_gyro_topics(reader.topics, topics, str(reader.path))
+        gyro = find_gyro_topics(reader.topics, topics, str(reader.path), axis=axis)
         freq_topic = gyro.frequencies
         if counts[freq_topic] == 0 and not reader.truncated:
             msg = f"{reader.path}: {freq_topic} has no messages"
             raise BagError(msg)
         resolved = resolve_config(reader, gyro, flags)
         config = resolved.config
-        axis = config.axis_index
-        estimator = RateEstimator(config.operating_point(), config.noise)
+        if axis is not None and not config.three_axes:
+            one = config.sensitive_axis
+            msg = f"{reader.path}: --axis {axis}: the bag's gyro is one-axis ({one})"
+            raise BagError(msg)
+        op = axis_operating_point(config, axis)
+        index = config.axis_index if axis is None else AXES.index(axis)
+        estimator = RateEstimator(op, config.noise)
         invert = _Inversion(estimator)
         n_freq = counts[freq_topic]
 
@@ -484,10 +517,10 @@ def replay_bag(
             ("imu", IMU_DATA_RAW, gyro.imu),
         ):
             if found is not None:
-                roles[role] = Role(found, imu_rate_decoder(axis))
+                roles[role] = Role(found, imu_rate_decoder(index))
                 online_roles[role] = canonical
         if mode == "topic" and gyro.command is not None:
-            roles["cmd"] = Role(gyro.command, command_decoder(axis))
+            roles["cmd"] = Role(gyro.command, command_decoder(index))
         present = {canonical: counts[roles[r].topic] for r, canonical in online_roles.items()}
         online_topic = next((t for t in ONLINE_TOPICS if present.get(t)), None)
         if online_topic is None:
@@ -502,6 +535,7 @@ def replay_bag(
             {"freq": n_freq, "online": n_online},
             keep_series=keep,
             allan=allan,
+            op=op,
         )
         aligner = StampAligner(roles, "freq", block_samples)
         for step in reader.iter_batches([r.topic for r in roles.values()]):
@@ -532,6 +566,7 @@ def replay_bag(
             notes=tuple(notes),
             steps_read=aligner.steps,
             blocks=aligner.blocks,
+            axis=axis,
         )
     if state.samples == 0:
         msg = (
@@ -546,6 +581,20 @@ def replay_bag(
     result.messages_read = state.messages
     result.elapsed_s = time.perf_counter() - t_start
     return result
+
+
+def replay_axes(path: str | Path, **options: Any) -> dict[str, ReplayResult]:
+    """``replay_bag`` of each gyro of a three-axis unit's bag, by axis (``x``, ``y``, ``z``).
+
+    Raises:
+        BagError: as ``replay_bag``; a bag without per-axis frequency topics.
+    """
+    with BagReader(path) as reader:
+        found = axes_in(reader.topics)
+    if not found:
+        msg = f"{path}: no /modal_frequencies/<axis> topics; not a three-axis unit's bag"
+        raise BagError(msg)
+    return {a: replay_bag(path, axis=a, **options) for a in found}
 
 
 def _duration_s(first: int | None, last: int | None) -> float:
@@ -593,6 +642,7 @@ __all__ = [
     "fit_profile_t0",
     "imu_rate_decoder",
     "plot_replay",
+    "replay_axes",
     "replay_bag",
     "tracking_lag_s",
 ]

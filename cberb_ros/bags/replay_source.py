@@ -27,6 +27,7 @@ from cberb_ros.bags.config import KEY_PARAMETERS, GyroConfig
 from cberb_ros.bags.errors import BagError
 from cberb_ros.bags.reader import BagReader, TopicInfo
 from cberb_ros.interfaces import (
+    AXES,
     DIAGNOSTIC_ARRAY,
     DIAGNOSTICS,
     GYRO_SIM_NODE,
@@ -45,7 +46,7 @@ from cberb_ros.sensor.settings import GYRO_SIM, for_node, parse_assignments, val
 PARAMETER_EVENT = "rcl_interfaces/msg/ParameterEvent"
 PARAMETER_EVENTS = "/parameter_events"
 # rcl_interfaces/msg/ParameterType values this package's settings use.
-_BOOL, _INTEGER, _DOUBLE, _STRING = 1, 2, 3, 4
+_BOOL, _INTEGER, _DOUBLE, _STRING, _DOUBLE_ARRAY = 1, 2, 3, 4, 8
 _GYRO_NODE_NAME = GYRO_SIM_NODE.lstrip("/")
 # Settings only gyro_sim declares: they tell its parameter events from rate_estimator's.
 _GYRO_ONLY = frozenset(s.name for s in for_node(GYRO_SIM) if s.nodes == (GYRO_SIM,))
@@ -87,8 +88,24 @@ def _pick(candidates: Sequence[str], preferred: str) -> str | None:
     return candidates[0] if len(candidates) == 1 else None
 
 
+def axes_in(topics: Mapping[str, TopicInfo]) -> tuple[str, ...]:
+    """The axes whose ``modal_frequencies/<axis>`` a bag holds (a three-axis unit's)."""
+    return tuple(
+        a
+        for a in AXES
+        if any(
+            _leaf_matches(t, f"modal_frequencies/{a}") and i.msgtype == VECTOR3_STAMPED
+            for t, i in topics.items()
+        )
+    )
+
+
 def find_gyro_topics(
-    topics: Mapping[str, TopicInfo], chosen: Sequence[str] | None, where: str
+    topics: Mapping[str, TopicInfo],
+    chosen: Sequence[str] | None,
+    where: str,
+    *,
+    axis: str | None = None,
 ) -> GyroTopics:
     """The gyro topics of a bag, found by type and name.
 
@@ -96,6 +113,7 @@ def find_gyro_topics(
         topics: The bag's topics.
         chosen: Topics to choose among (``--topics``); None: all of the bag's.
         where: The bag, for messages.
+        axis: One gyro of a three-axis unit: its ``modal_frequencies/<axis>``.
 
     Raises:
         BagError: No frequency topic, several without a choice, or a gyro topic of the
@@ -117,7 +135,17 @@ def find_gyro_topics(
                 msg = f"{where}: topic {name} has type {got}, not {expected}"
                 raise BagError(msg)
     vectors = [t for t in names if topics[t].msgtype == VECTOR3_STAMPED]
-    by_name = [t for t in vectors if _leaf_matches(t, "modal_frequencies")]
+    freq_leaf = "modal_frequencies" if axis is None else f"modal_frequencies/{axis}"
+    by_name = [t for t in vectors if _leaf_matches(t, freq_leaf)]
+    if axis is not None and not by_name:
+        msg = f"{where}: no {freq_leaf} topic (gyro {axis} of a three-axis unit)"
+        raise BagError(msg)
+    if not by_name and (unit := axes_in({t: topics[t] for t in names})):
+        msg = (
+            f"{where}: a three-axis unit's frequencies (axes {', '.join(unit)}); replay "
+            "each axis (cberb replay does, or give --axis)"
+        )
+        raise BagError(msg)
     if not by_name:
         by_name = [t for t in vectors if not _leaf_matches(t, "spin_rate_cmd")]
     if not by_name:
@@ -134,7 +162,7 @@ def find_gyro_topics(
         )
         raise BagError(msg)
     freq = by_name[0]
-    ns = freq.removesuffix("modal_frequencies") if _leaf_matches(freq, "modal_frequencies") else ""
+    ns = freq.removesuffix(freq_leaf) if _leaf_matches(freq, freq_leaf) else ""
     ns = ns or (freq.rsplit("/", 1)[0] + "/")
     imus = [t for t in names if topics[t].msgtype == IMU]
     commands = [t for t in vectors if _leaf_matches(t, "spin_rate_cmd")]
@@ -338,6 +366,8 @@ def _parameter_value(value: Any) -> Any:
         return float(value.double_value)
     if t == _STRING:
         return str(value.string_value)
+    if t == _DOUBLE_ARRAY:
+        return [float(v) for v in value.double_array_value]
     return None
 
 

@@ -169,14 +169,14 @@ def parameter_event(node: str, params: Mapping[str, Any], stamp_ns: int) -> byte
 
     def value(v: Any) -> Any:
         kind = 1 if isinstance(v, bool) else 2 if isinstance(v, int) else 3
-        kind = 4 if isinstance(v, str) else kind
+        kind = 4 if isinstance(v, str) else 8 if isinstance(v, tuple) else kind
         return t["rcl_interfaces/msg/ParameterValue"](
             type=kind,
             bool_value=bool(v) if kind == 1 else False,
             integer_value=int(v) if kind == 2 else 0,
             double_value=float(v) if kind == 3 else 0.0,
             string_value=v if kind == 4 else "",
-            **empty,
+            **{**empty, **({"double_array_value": np.array(v, np.float64)} if kind == 8 else {})},
         )
 
     msg = t["rcl_interfaces/msg/ParameterEvent"](
