@@ -56,6 +56,7 @@ TARGET_RATE_RATIO = 0.995
 TARGET_CPU_RATIO = 1.5
 TARGET_JITTER_RATIO = 1.5
 TARGET_LATENCY_EXTRA_MS = 0.5
+TARGET_XYZ_CPU_RATIO = 1.3  # the three-axis unit against the one-axis gyro_sim
 
 
 def _script(name: str) -> list[str]:
@@ -260,6 +261,15 @@ def build_cases(args: argparse.Namespace, baseline_executor: str) -> list[Case]:
                 command=True,
                 meta={"group": "rate"},
             ),
+            # The three-axis unit (sensitive_axis xyz) against the one-axis gyro_sim above.
+            Case(
+                f"gyro_sim-xyz@{r}",
+                gyro_sim(rate, "sensitive_axis:=xyz"),
+                "imu/data_raw",
+                rate,
+                command=True,
+                meta={"group": "xyz"},
+            ),
             Case(
                 f"bare-follow@{r}",
                 bare_timer(rate, baseline_executor, follow=True),
@@ -387,6 +397,10 @@ def summarise(results: list[dict[str, Any]]) -> dict[str, Any]:
             "follow_single_lat_p99_ms": med(f"bare-follow-single@{r}", "cmd_to_recv_p99_ms"),
             "latency_target_ms": 1e3 / rate + TARGET_LATENCY_EXTRA_MS,
         }
+        row["xyz_cpu_percent"] = med(f"gyro_sim-xyz@{r}", "cpu_percent")
+        row["xyz_rate_hz"] = med(f"gyro_sim-xyz@{r}", "rate_hz")
+        row["xyz_cpu_ratio"] = row["xyz_cpu_percent"] / row["gyro_cpu_percent"]
+        row["pass_xyz"] = bool(row["xyz_cpu_ratio"] <= TARGET_XYZ_CPU_RATIO)
         row["rate_ratio"] = row["gyro_rate_hz"] / row["bare_rate_hz"]
         row["cpu_ratio"] = row["gyro_cpu_percent"] / row["bare_cpu_percent"]
         row["jitter_p99_ratio"] = row["gyro_jitter_p99_ms"] / row["bare_jitter_p99_ms"]
@@ -484,6 +498,17 @@ def print_table(s: dict[str, Any], baseline_executor: str) -> None:
             f"{v['gyro_stamp_lat_p50_ms']:9.3f} {v['gyro_stamp_lat_p99_ms']:9.3f}  "
             f"{_ok(v['pass_latency'])}"
         )
+    print(
+        "\nThree-axis unit (sensitive_axis xyz) vs one-axis gyro_sim, CPU %, commands at 1 kHz "
+        f"(target <= {TARGET_XYZ_CPU_RATIO:g}x)"
+    )
+    print(f"{'rate':>6s} {'one Hz':>8s} {'xyz Hz':>8s} {'one %':>7s} {'xyz %':>7s} {'ratio':>6s}")
+    for r, v in s["rates"].items():
+        print(
+            f"{r:>6s} {v['gyro_rate_hz']:8.1f} {v['xyz_rate_hz']:8.1f} "
+            f"{v['gyro_cpu_percent']:7.1f} {v['xyz_cpu_percent']:7.1f} "
+            f"{v['xyz_cpu_ratio']:6.2f}  {_ok(v['pass_xyz'])}"
+        )
     e = s["estimator"]
     print(
         f"\nrate_estimator vs bare republisher ({baseline_executor}), modal_frequencies at "
@@ -570,6 +595,16 @@ def tick_costs(n: int = 20000) -> dict[str, float]:
     it = iter(rates * 2)
     out["sim.step noise on, new rate each call"] = per_call(lambda: sim.step(next(it)), n // 4)
     out["sim.step noise off, same rate (cached)"] = per_call(lambda: ideal.step(3.0))
+    from cberb_ros.sensor import settings as settings_
+    from cberb_ros.sensor.three_axis import ThreeAxisGyro, axes_setup
+
+    unit_values = {**settings_.defaults(), "sensitive_axis": "xyz"}
+    unit = ThreeAxisGyro(axes_setup(unit_values), NoiseSettings(), sample_rate_hz=1000.0, seed=0)
+    out["ThreeAxisGyro.step (xyz), same rate"] = per_call(lambda: unit.step(3.0, -1.0, 2.0))
+    it3 = iter(rates * 2)
+    out["ThreeAxisGyro.step (xyz), x at a new rate each call"] = per_call(
+        lambda: unit.step(next(it3), -1.0, 2.0), n // 4
+    )
     a_lo, a_hi = np.array([lo]), np.array([hi])
     out["RateEstimator.estimate (1 pair)"] = per_call(
         lambda: est.estimate(np.array([lo]), np.array([hi]), wh)
