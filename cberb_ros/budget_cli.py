@@ -43,6 +43,14 @@ def cmd_budget(args: argparse.Namespace) -> dict[str, Any]:
     if values["sensitive_axis"] == THREE_AXES:
         out["axes"] = _axes(values, args.omega)
     if not args.json:
+        for a, row in out.pop("axes", {}).items():
+            out[f"axis {a}"] = (
+                f"vdc_drive={row['vdc_drive_v']:.6g} V "
+                f"pull-in sense={row['pull_in_sense_v']:.5g} V "
+                f"N={row['arw_rad_s_per_sqrt_hz']:.3g} rad/s/sqrt(Hz) "
+                f"misalignment={', '.join(f'{m:.3g}' for m in row['misalignment_rad'])} rad "
+                f"cross-axis={row['cross_axis_worst_rad_s_per_rad_s']:.3g} rad/s per rad/s"
+            )
         terms = out.pop("terms")
         out.pop("sensitivities")
         shares = out.pop("shares_at_1s")
