@@ -705,3 +705,34 @@ def test_xyz_gyro_sim_is_cberb_simulate_bit_for_bit(ros: Ros, tmp_path: Any) -> 
     np.testing.assert_array_equal(
         sim_imu.angular_velocity_rad_s[rel], np.array([_rates(m) for m in imu])
     )
+
+
+def test_xyz_compensated_estimator_matches_gyro_sim_under_a_ramp(ros: Ros) -> None:
+    """With compensation every gyro inverts at the unit's one sensed temperature, and
+    rate_estimator pairs each axis' frequencies with the temperature of their stamp."""
+    ros.gyro_sim(
+        **_XYZ,
+        noise=True,
+        temperature_rate_k_per_s=0.5,
+        temperature_compensation=True,
+        profile="constant",
+        profile_amplitude=20.0,
+    )
+    ros.rate_estimator(
+        sensitive_axis="xyz", device_spread=0.002, seed=3, temperature_compensation=True
+    )
+    imu = ros.collect(Imu, "imu/data_raw")
+    est = ros.collect(Imu, "rate_estimate")
+    diag = ros.collect(DiagnosticArray, "/diagnostics")
+    assert ros.spin_until(lambda: len(est) > 150 and len(imu) > 150, 20.0)
+    by_stamp = {_stamp_ns(m): _rates(m) for m in imu}
+    pairs = [(by_stamp[_stamp_ns(e)], _rates(e)) for e in est if _stamp_ns(e) in by_stamp]
+    assert len(pairs) > 100
+    assert all(abs(r - 20.0) < 0.5 for r in pairs[-1][0])
+    same = sum(a == b for a, b in pairs)
+    assert same >= 0.9 * len(pairs)  # a late temperature: the one before is used
+    name = f"{ros.ns}/rate_estimator: CBERB rate estimator"
+    assert ros.spin_until(lambda: _status(diag, name) is not None, 5.0)
+    values = {k.key: k.value for k in _status(diag, name).values}
+    assert float(values["z.rate_estimate_rad_s"]) == pytest.approx(20.0, abs=0.5)
+    assert values["sensitive_axis"] == "xyz" and "z.misalignment_rad" not in values
