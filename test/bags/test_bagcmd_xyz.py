@@ -80,7 +80,7 @@ def test_allan_per_axis_against_each_gyros_budget(
     for i, a in enumerate("xyz"):
         out = _json(capsys, "allan", str(path), "--axis", a)
         assert out["axis"] == a and out["samples"] == 6000
-        assert out["of"].startswith("rate error against /spin_rate_cmd")
+        assert out["of"].startswith("rate error against /spin_rate_")  # applied, else cmd
         predicted = budget(setup.ops[i], config.noise, thermal=config.thermal, rate_rad_s=10.0)
         assert out["budget"]["arw_rad_s_per_sqrt_hz"] == pytest.approx(
             predicted.arw_rad_s_per_sqrt_hz, rel=1e-12
