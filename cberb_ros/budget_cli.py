@@ -7,7 +7,7 @@ from typing import Any
 
 from .argtypes import add_bias_options, finite_float
 from .interfaces import AXES, THREE_AXES
-from .sensor.budget import DEFAULT_RATE_RAD_S, budget, cross_axis
+from .sensor.budget import ACCELERATION_KEYS, DEFAULT_RATE_RAD_S, budget, cross_axis
 from .sensor.settings import (
     noise_from,
     operating_point_from,
@@ -43,6 +43,8 @@ def cmd_budget(args: argparse.Namespace) -> dict[str, Any]:
     if values["sensitive_axis"] == THREE_AXES:
         out["axes"] = _axes(values, args.omega)
     if not args.json:
+        for key in ACCELERATION_KEYS:
+            out[key] = " ".join(f"{axis}={_text(v)}" for axis, v in out[key].items())
         for a, row in out.pop("axes", {}).items():
             out[f"axis {a}"] = (
                 f"vdc_drive={row['vdc_drive_v']:.6g} V "
@@ -93,6 +95,15 @@ def _axes(values: dict[str, Any], omega: float) -> dict[str, Any]:
             "cross_axis_worst_rad_s_per_rad_s": worst,
         }
     return out
+
+
+def _text(value: Any) -> str:
+    """One acceleration entry in a text line: a number, a [+g, -g] pair, or n/a."""
+    if value is None:
+        return "n/a"
+    if isinstance(value, list):
+        return "/".join(f"{v:.4g}" for v in value)
+    return f"{value:.4g}"
 
 
 def register(sub: Any, common: argparse.ArgumentParser) -> None:

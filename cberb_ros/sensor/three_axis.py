@@ -268,6 +268,7 @@ class ThreeAxisGyro:
                         seed=axis_seed(root, i),
                         thermal=thermal,
                         temperature=temperature,
+                        sensitive_axis=a,
                     )
                 )
             except CberbError as exc:
@@ -309,16 +310,29 @@ class ThreeAxisGyro:
         for g in self.gyros:
             g.set_temperature(temperature_k)
 
-    def step(self, wx: float, wy: float, wz: float) -> ThreeAxisSample:
-        """One sample at this body rate (rad/s)."""
+    def step(
+        self,
+        wx: float,
+        wy: float,
+        wz: float,
+        acceleration_m_s2: tuple[float, float, float] | None = None,
+    ) -> ThreeAxisSample:
+        """One sample at this body rate (rad/s) and specific force (m/s^2, sensor frame;
+        each gyro feels it in its own device frame)."""
         gx, gy, gz = self.gyros
         rx, ry, rz = gyro_rates(self._m, float(wx), float(wy), float(wz))
-        sx = gx.step(rx)
+        a = acceleration_m_s2
+        sx = gx.step(rx, a)
         t = sx.temperature_k
-        return ThreeAxisSample(sx, gy.step(ry, t), gz.step(rz, t))
+        return ThreeAxisSample(sx, gy.step(ry, a, sensed_k=t), gz.step(rz, a, sensed_k=t))
 
-    def simulate(self, body_rate_rad_s: ArrayLike) -> tuple[Measurement, ...]:
-        """Samples at every body rate of an (n, 3) array; one Measurement per gyro."""
+    def simulate(
+        self, body_rate_rad_s: ArrayLike, acceleration_m_s2: ArrayLike | None = None
+    ) -> tuple[Measurement, ...]:
+        """Samples at every body rate of an (n, 3) array; one Measurement per gyro.
+
+        ``acceleration_m_s2``: as for ``FmGyroSimulator.simulate``, felt by every gyro.
+        """
         w = np.asarray(body_rate_rad_s, dtype=float)
         if w.ndim != 2 or w.shape[1] != 3:
             raise ParameterError(
@@ -328,12 +342,13 @@ class ThreeAxisGyro:
             bad = w[~np.isfinite(w)].flat[0]
             raise ParameterError(f"rate_rad_s={bad!r} is not finite; allowed: a finite rate")
         rates = _gyro_rate_arrays(self._m, w)
-        mx = self.gyros[0].simulate(rates[0])
+        a = acceleration_m_s2
+        mx = self.gyros[0].simulate(rates[0], a)
         sensed = mx.temperature_k
         return (
             mx,
-            self.gyros[1].simulate(rates[1], sensed),
-            self.gyros[2].simulate(rates[2], sensed),
+            self.gyros[1].simulate(rates[1], a, sensed_k=sensed),
+            self.gyros[2].simulate(rates[2], a, sensed_k=sensed),
         )
 
 

@@ -14,6 +14,7 @@ from cberb_ros.model.parameters import DeviceParameters
 from cberb_ros.sensor import settings as st
 from cberb_ros.sensor.budget import cross_axis
 from cberb_ros.sensor.measurement import FmGyroSimulator
+from cberb_ros.sensor.noise import NoiseSettings
 from cberb_ros.sensor.three_axis import (
     LENGTH_FIELDS,
     ThreeAxisGyro,
@@ -203,3 +204,32 @@ def test_cberb_budget_reports_each_gyro_and_its_cross_axis_error(
     assert_allclose(axes["y"]["cross_axis_rad_s_per_rad_s"]["z"], -2e-3, rtol=1e-6)
     assert_allclose(axes["z"]["cross_axis_worst_rad_s_per_rad_s"], 5e-4, rtol=1e-6)
     assert axes["x"]["cross_axis_rad_s_per_rad_s"]["z"] == 0.0
+
+
+def test_each_gyro_feels_the_acceleration_in_its_own_frame_bit_for_bit() -> None:
+    """A specific force in the sensor frame reaches gyro i as the one-axis gyro on axis i
+    feels it; step and simulate agree bit for bit under a per-sample force."""
+    v = _values(noise=False, device_spread=0.002, seed=3)
+    setup = axes_setup(v)
+    unit = _unit(v)
+    n = 50
+    w = np.tile([2.0, -1.0, 0.5], (n, 1))
+    acc = np.column_stack([np.linspace(-20, 20, n), np.full(n, 3.0), np.full(n, 9.81)])
+    ms = unit.simulate(w, acc)
+    errors = []
+    for i, a in enumerate("xyz"):
+        one = FmGyroSimulator(
+            setup.ops[i], NoiseSettings(enabled=False), sample_rate_hz=1000.0, sensitive_axis=a
+        ).simulate(w[:, i], acc)
+        np.testing.assert_array_equal(ms[i].rate_estimate_rad_s, one.rate_estimate_rad_s)
+        errors.append(ms[i].rate_estimate_rad_s - w[:, i])
+    assert not np.allclose(errors[0], errors[2], rtol=0.1)  # another frame, another error
+    v2 = _values(device_spread=0.002, seed=3)
+    a_block = _unit(v2).simulate(w, acc)
+    stepper = _unit(v2)
+    stepped = [stepper.step(*w[k], tuple(acc[k])) for k in range(n)]
+    for i in range(3):
+        assert np.array_equal([s[i].lower_hz for s in stepped], a_block[i].lower_hz)
+        assert np.array_equal(
+            [s[i].rate_estimate_rad_s for s in stepped], a_block[i].rate_estimate_rad_s
+        )
