@@ -10,6 +10,7 @@ output stays finite.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from collections.abc import Iterator
@@ -70,6 +71,8 @@ values = st.one_of(
     st.sampled_from(["x", "y", "z", "sine", "none", "ramp", "true", "nan", "imu_link"]),
     st.lists(st.integers(min_value=-(2**31), max_value=2**31), max_size=3),
     st.lists(floats, max_size=3),
+    st.lists(floats, min_size=6, max_size=6),  # a double_array's length
+    st.lists(st.floats(min_value=-0.2, max_value=0.2), min_size=6, max_size=6),
     st.lists(st.booleans(), max_size=3),
     st.lists(ros_text, max_size=3),
 )
@@ -91,6 +94,13 @@ def _satisfies(spec: ParamSpec, v: Any) -> bool:
         return isinstance(v, int) and not isinstance(v, bool) and spec.low <= v <= spec.high  # type: ignore[operator]
     if spec.kind == "bool":
         return isinstance(v, bool)
+    if spec.kind == "double_array":
+        scalar = dataclasses.replace(spec, default=0.0)
+        return (
+            isinstance(v, tuple)
+            and len(v) == spec.length
+            and all(_satisfies(scalar, float(x)) for x in v)
+        )
     return isinstance(v, str) and (not spec.choices or v in spec.choices)
 
 
