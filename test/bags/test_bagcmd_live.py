@@ -283,6 +283,8 @@ def test_recording_replays_with_its_operating_point_from_each_source(tmp_path: P
             return ParameterValue(type=2, integer_value=v)
         if isinstance(v, float):
             return ParameterValue(type=3, double_value=v)
+        if isinstance(v, tuple):
+            return ParameterValue(type=8, double_array_value=[float(x) for x in v])
         return ParameterValue(type=4, string_value=str(v))
 
     event = ParameterEvent(
@@ -365,11 +367,22 @@ def test_record_of_the_three_axis_unit_keeps_each_axis(tmp_path: Path) -> None:
         ),
     ]
     bag = tmp_path / "rec"
+    ctx, probe, ex = _probe(domain)
     try:
+        # Record once rate_estimator publishes (it starts after gyro_sim and syncs with it).
+        got: list[Any] = []
+        probe.create_subscription(Imu, "/rate_estimate", got.append, 10)
+        deadline = time.monotonic() + DEADLINE_S
+        while not got and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.1)
+        assert got, "rate_estimator published nothing"
         rec = Proc([_script("cberb"), "record", str(bag), "--json"], domain, tmp_path / "r.log")
         rec.wait_for(_recorded_enough(rec, 1500), "topics and 1500 messages recorded")
         code, out = rec.stop(signal.SIGINT)
     finally:
+        ex.shutdown(timeout_sec=1.0)
+        probe.destroy_node()
+        ctx.try_shutdown()
         for p in procs:
             p.stop()
     assert code == 0, rec.lines[-5:]
