@@ -15,7 +15,6 @@ __all__ = [
     "THREE_AXES",
     "SENSITIVE_AXES",
     "axis_frequencies_topic",
-    "frequencies_topics",
     "DIAGNOSTICS",
     "DIAGNOSTIC_ARRAY",
     "ESTIMATOR_STATUS_SUFFIX",
@@ -79,13 +78,6 @@ RECORDED_TOPICS = (*GYRO_TOPICS, IMU_TEMPERATURE)
 def axis_frequencies_topic(axis: str) -> str:
     """The three-axis unit's ``modal_frequencies`` of one gyro: ``/modal_frequencies/<axis>``."""
     return f"{MODAL_FREQUENCIES}/{axis}"
-
-
-def frequencies_topics(sensitive_axis: str) -> tuple[str, ...]:
-    """The frequency topics a gyro publishes: one, or one per axis for ``xyz``."""
-    if sensitive_axis == THREE_AXES:
-        return tuple(axis_frequencies_topic(a) for a in AXES)
-    return (MODAL_FREQUENCIES,)
 
 
 # The three-axis unit's frequency topics, one per gyro; ``cberb record`` subscribes them as

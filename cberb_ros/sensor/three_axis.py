@@ -32,7 +32,6 @@ published on ``imu/temperature``): every gyro inverts at it.
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -350,9 +349,3 @@ class ThreeAxisGyro:
             self.gyros[1].simulate(rates[1], a, sensed_k=sensed),
             self.gyros[2].simulate(rates[2], a, sensed_k=sensed),
         )
-
-
-def cross_axis_limit(setup: AxesSetup) -> tuple[float, float, float]:
-    """Per gyro, the largest cross-axis error per rad/s perpendicular to it, to first order:
-    hypot(m_ij, m_ik) (unit scale factor)."""
-    return tuple(math.hypot(*setup.angles_rad(i)) for i in range(3))  # type: ignore[return-value]

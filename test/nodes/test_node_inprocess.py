@@ -736,3 +736,36 @@ def test_xyz_compensated_estimator_matches_gyro_sim_under_a_ramp(ros: Ros) -> No
     values = {k.key: k.value for k in _status(diag, name).values}
     assert float(values["z.rate_estimate_rad_s"]) == pytest.approx(20.0, abs=0.5)
     assert values["sensitive_axis"] == "xyz" and "z.misalignment_rad" not in values
+
+
+def test_xyz_live_bias_change_rematches_every_gyro_and_the_estimator_follows(ros: Ros) -> None:
+    """A new sense bias gives each gyro its own new matched drive bias; rate_estimator
+    follows it and keeps reproducing the Imu; a bias beyond one gyro's pull-in is refused
+    naming that gyro, and the unit keeps running."""
+    # Small carrier amplitudes: near pull-in the amplitude limit would refuse first.
+    sim = ros.gyro_sim(**_XYZ, amplitude_sense_m=1e-9, amplitude_drive_m=1e-9)
+    est_node = ros.rate_estimator(sensitive_axis="xyz", device_spread=0.002, seed=3)
+    imu = ros.collect(Imu, "imu/data_raw")
+    est = ros.collect(Imu, "rate_estimate")
+    ros.command(0.5, 1.0, -1.5)
+    assert ros.spin_until(lambda: len(est) > 20, 20.0)
+    before = sim.axes
+    assert before is not None
+    (r,) = ros.set_params(f"{ros.ns}/gyro_sim", vdc_sense=6.0)
+    assert r.successful, r.reason
+    assert ros.spin_until(lambda: est_node.get_parameter("vdc_sense").value == 6.0)
+    after = sim.axes
+    assert after is not None and est_node.axes == after
+    for b, a in zip(before.ops, after.ops, strict=True):
+        assert a.vdc_sense == 6.0 and a.vdc_drive != b.vdc_drive
+    n0 = len(est)
+    assert ros.spin_until(lambda: len(est) > n0 + 40, 10.0)
+    by_stamp = {_stamp_ns(m): _rates(m) for m in imu}
+    late = [(by_stamp[_stamp_ns(e)], _rates(e)) for e in est[n0:] if _stamp_ns(e) in by_stamp]
+    assert len(late) > 20 and all(a == b for a, b in late)
+    # 34.1 V: below the nominal pull-in (34.31 V), beyond the z gyro's (34.04 V).
+    r = ros.set_params_atomically(f"{ros.ns}/gyro_sim", vdc_sense=34.1, mode_match=False)
+    assert not r.successful and "axis z" in r.reason and "pull-in" in r.reason
+    assert sim.get_parameter("vdc_sense").value == 6.0
+    n1 = len(imu)
+    assert ros.spin_until(lambda: len(imu) > n1 + 10, 5.0)
