@@ -386,7 +386,7 @@ class GyroSimNode(ConfiguredNode):
                 noise=self.noise,
                 mode_match=bool(self.config["mode_match"]),
                 clamped=s is not None and s[i].clamped and self._counts["clamped"] > 0,
-                dropped_commands=self._counts["dropped"],
+                dropped_commands=self._counts["dropped"] if i == 0 else 0,  # the unit's input
                 invalid_estimates=self._invalid_axes[i],
             )
             for i, op in enumerate(unit.setup.ops)
