@@ -342,7 +342,8 @@ def diagnose_axes(
     """One status for the three-axis unit from each gyro's ``diagnose``.
 
     The level is the worst axis'; the message names each axis whose gyro has something to
-    say. The unprefixed keys are the x gyro's (a one-axis reader sees a complete status);
+    say. The unprefixed keys are the x gyro's (a one-axis reader sees a complete status),
+    with ``device_spread`` and ``seed`` (what drew the unit);
     each gyro adds ``AXIS_KEYS`` under its prefix (``y.vdc_drive_v``: its own matched drive
     bias), its misalignment angles (``y.misalignment_rad``: toward x, toward z; not where
     ``misalignment`` is False, as for rate_estimator, which does not know them), its last
@@ -360,6 +361,9 @@ def diagnose_axes(
     head = per_axis[0].regime if len(regimes) == 1 else "/".join(d.regime for d in per_axis)
     message = head if not noted else f"{head}: " + "; ".join(noted)
     values: list[tuple[str, str]] = list(per_axis[0].values)
+    # What drew the unit: with them a reader of the diagnostics rebuilds every gyro.
+    values.append((_key("device_spread"), _fmt(setup.device_spread)))
+    values.append((_key("seed"), str(setup.seed)))
     cross = _cross_axis(setup) if misalignment else None
     for i, (a, d) in enumerate(zip(AXES, per_axis, strict=True)):
         own = d.as_dict()

@@ -133,6 +133,8 @@ class AxesSetup:
     devices: tuple[DeviceParameters, ...]
     ops: tuple[OperatingPoint, ...]
     misalignment: Matrix
+    seed: int = 0  # what drew the devices and the misalignment
+    device_spread: float = 0.0
 
     def angles_rad(self, axis: int) -> tuple[float, float]:
         """Gyro ``axis``'s two misalignment angles, toward the other axes in order."""
@@ -176,7 +178,7 @@ def axes_setup(values: Mapping[str, Any]) -> AxesSetup:
         float(values.get("misalignment_std_rad", 0.0)),
         seed,
     )
-    return AxesSetup(tuple(devices), tuple(ops), m)
+    return AxesSetup(tuple(devices), tuple(ops), m, seed=seed, device_spread=spread)
 
 
 def check_axes(

@@ -99,3 +99,28 @@ def test_axis_of_a_one_axis_bag_is_refused(
     _, err = capsys.readouterr()
     assert code == 2 and len(err.strip().splitlines()) == 1
     assert "modal_frequencies/y" in err
+
+
+def test_a_bag_without_custom_data_rebuilds_the_unit_from_its_diagnostics(
+    xyz_bag: tuple[Path, GyroConfig], tmp_path: Path
+) -> None:
+    """The unit's status carries device_spread and seed: from the diagnostics alone every
+    gyro's device and point are drawn again, and the replay equals the recorded estimates."""
+    from cberb_ros.bags import BagReader, BagWriter
+
+    path, config = xyz_bag
+    with BagReader(path) as reader:
+        raw = reader.read_messages()
+        infos = dict(reader.topics)
+    bare = tmp_path / "bare"
+    with BagWriter(bare) as out:
+        for topic, r in raw.items():
+            out.add_topic(topic, r.msgtype, qos=infos[topic].offered_qos_profiles)
+            out.write_many(topic, r.log_time_ns, r.payloads)
+    results = replay_axes(bare, allan=False)
+    for a, r in results.items():
+        assert r.operating_point_from == "diagnostics"
+        assert r.config.seed == 3 and r.config.device_spread == 0.002
+        d = r.as_dict()
+        assert d["offline_vs_online"]["/imu/data_raw"]["identical"], a
+        assert r.op == config.axes_setup().ops["xyz".index(a)]
