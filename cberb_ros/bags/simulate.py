@@ -8,6 +8,10 @@ topic                       type                                       content
 ==========================  =========================================  ======================
 ``/spin_rate_cmd``          geometry_msgs/msg/Vector3Stamped            commanded rate, rad/s,
                                                                        on the sensitive axis
+``/spin_rate_applied``      geometry_msgs/msg/Vector3Stamped            the rate applied (the
+                                                                       command clamped to the
+                                                                       stable range), 0 on the
+                                                                       other axes
 ``/modal_frequencies``      geometry_msgs/msg/Vector3Stamped            x lower Hz, y upper Hz,
                                                                        z whirl sign
 ``/imu/data_raw``           sensor_msgs/msg/Imu                         gyro_sim's own estimate
@@ -19,7 +23,9 @@ topic                       type                                       content
 With ``sensitive_axis`` xyz (``sensor.three_axis``) the profile turns the body about every
 axis at once (``/spin_rate_cmd`` carries it on x, y and z), ``/modal_frequencies`` is
 replaced by ``/modal_frequencies/x``, ``/y`` and ``/z`` (one gyro each, same layout), and
-both Imu topics carry the three rates with their own variances (an axis whose pair has no
+``/spin_rate_applied`` carries what each gyro applied on its own axis (after the
+misalignment, clamped), and both Imu topics carry the three rates with their own
+variances (an axis whose pair has no
 rate: 0 rad/s with the unmeasured variance; no Imu where no axis has one), as gyro_sim does.
 
 Samples sit on gyro_sim's grid: period ``round(1e9 / rate)`` ns from ``start_ns``; the
@@ -57,6 +63,7 @@ from cberb_ros.interfaces import (
     NS_PER_S,
     RATE_ESTIMATE,
     RECORDED_TOPICS,
+    SPIN_RATE_APPLIED,
     SPIN_RATE_CMD,
     TOPIC_TYPES,
     UNMEASURED_VARIANCE,
@@ -139,6 +146,7 @@ def make_simulator(config: GyroConfig) -> FmGyroSimulator:
         seed=config.seed,
         thermal=config.thermal,
         temperature=config.temperature,
+        sensitive_axis=config.sensitive_axis,
     )
 
 
@@ -296,6 +304,8 @@ def _diagnostics_payload(
                 clamped_total=totals["clamped"],
                 resyncs=0,
                 temperature_k=temperature_k,
+                rate_input=config.rate_input,
+                truth_timeout_s=config.truth_timeout_s,
             ),
             *error_budget_values(op, config.noise, config.thermal, config.temperature),
             ("simulated_by", "cberb simulate"),
@@ -343,6 +353,7 @@ def _one_axis_block(
         every={
             SPIN_RATE_CMD: enc.vector_on_axis(stamps, cmd),
             MODAL_FREQUENCIES: enc.frequencies(stamps, m),
+            SPIN_RATE_APPLIED: enc.vector_on_axis(stamps, m.rate_rad_s),
             IMU_TEMPERATURE: enc.temperature(stamps, m),
         },
         ok=ok,
@@ -382,12 +393,13 @@ def _three_axis_block(
         own[:, 4 * i] = np.where(v, m.rate_variance[ok], UNMEASURED_VARIANCE)
         var = e.variance_from_pair(m.lower_hz[ok], m.upper_hz[ok])
         online[:, 4 * i] = np.where(v, var, UNMEASURED_VARIANCE)
-    every = {
-        SPIN_RATE_CMD: encode_vector3_stamped(stamps, enc.frame_id, body),
-        IMU_TEMPERATURE: enc.temperature(stamps, ms[0]),
-    }
+    every = {SPIN_RATE_CMD: encode_vector3_stamped(stamps, enc.frame_id, body)}
     for a, m in zip(AXES, ms, strict=True):
         every[axis_frequencies_topic(a)] = enc.frequencies(stamps, m)
+    # What each gyro applied, on its own axis (after the misalignment, clamped).
+    applied = np.column_stack([m.rate_rad_s for m in ms])
+    every[SPIN_RATE_APPLIED] = encode_vector3_stamped(stamps, enc.frame_id, applied)
+    every[IMU_TEMPERATURE] = enc.temperature(stamps, ms[0])
     return _Block(
         every=every,
         ok=ok,

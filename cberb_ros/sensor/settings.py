@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from importlib import resources
 from typing import Any, TypeVar
 
-from ..interfaces import SENSITIVE_AXES
+from ..interfaces import RATE_INPUTS, SENSITIVE_AXES
 from ..model.errors import ParameterError
 from ..model.parameters import DeviceParameters
 from ..model.reduced import OperatingPoint
@@ -269,7 +269,11 @@ def _device_settings() -> list[Setting]:
     ]
 
 
-_CHOICES = {"axes": SENSITIVE_AXES, "profile_kinds": PROFILE_KINDS}
+_CHOICES = {
+    "axes": SENSITIVE_AXES,
+    "profile_kinds": PROFILE_KINDS,
+    "rate_inputs": tuple(RATE_INPUTS),
+}
 
 
 def _load_table() -> tuple[Setting, ...]:

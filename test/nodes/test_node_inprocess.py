@@ -769,3 +769,35 @@ def test_xyz_live_bias_change_rematches_every_gyro_and_the_estimator_follows(ros
     assert sim.get_parameter("vdc_sense").value == 6.0
     n1 = len(imu)
     assert ros.spin_until(lambda: len(imu) > n1 + 10, 5.0)
+
+
+def test_xyz_driven_by_a_truth_imu(ros: Ros) -> None:
+    """input=imu: the unit takes the truth's whole angular velocity (and its specific force,
+    each gyro in its own frame); spin_rate_applied carries what each gyro applied."""
+    angles = (1e-3, 0.0, 0.0, 0.0, 0.0, 0.0)
+    sim = ros.gyro_sim(**_XYZ, noise=False, input="imu", misalignment_rad=angles)
+    truth = ros.probe.create_publisher(Imu, "truth/imu", 10)
+    imu = ros.collect(Imu, "imu/data_raw")
+    applied = ros.collect(Vector3Stamped, "spin_rate_applied")
+    msg = Imu()
+    msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z = 1.0, -2.0, 3.0
+    msg.linear_acceleration.z = 9.81
+    ros.probe.create_timer(0.02, lambda: truth.publish(msg))
+    assert ros.spin_until(
+        lambda: bool(imu) and abs(imu[-1].angular_velocity.z - 3.0) < 0.01 and len(applied) > 5,
+        20.0,
+    )
+    a = applied[-1].vector
+    # Gyro x sees 1e-3 of the y rate (its misalignment), the others the body rate.
+    assert (a.x, a.y, a.z) == (1.0 + 1e-3 * -2.0, -2.0, 3.0)
+    assert sim.truth_acceleration_m_s2 == (0.0, 0.0, 9.81)
+    # The ideal unit under 1 g: each gyro's estimate is the model's at its applied rate and
+    # the specific force in its own frame.
+    from cberb_ros.sensor.noise import NoiseSettings
+    from cberb_ros.sensor.three_axis import ThreeAxisGyro
+
+    assert sim.axes is not None
+    model = ThreeAxisGyro(sim.axes, NoiseSettings(enabled=False), sample_rate_hz=200.0, seed=3)
+    s = model.step(1.0, -2.0, 3.0, (0.0, 0.0, 9.81))
+    assert _rates(imu[-1]) == tuple(g.rate_estimate_rad_s for g in s)
+    assert s.z.rate_estimate_rad_s != 3.0  # the force moved it
