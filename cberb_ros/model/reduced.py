@@ -69,7 +69,8 @@ class CharacteristicCoefficients:
 
     (``e2_coef`` and ``e4`` are named by the power of Omega they multiply), and of the
     split relation C4^2 (x2 - x1)^2 = C2^2 - 4 C4 E = d0 + d1 u + d2 u^2, where d0 = delta0^2
-    and d1, d2 combine ``delta0``, ``delta1``, ``sigma0``, ``sigma1`` and ``g``.
+    and d1, d2 combine ``delta0``, ``delta1``, ``sigma0``, ``sigma1`` and ``g``. Each is
+    computed once per instance (the per-sample inversions read them every sample).
     """
 
     m_p: float
@@ -80,57 +81,57 @@ class CharacteristicCoefficients:
     a_q: float
     g: float
 
-    @property
+    @cached_property
     def c4(self) -> float:
         return self.m_p * self.m_q
 
-    @property
+    @cached_property
     def c20(self) -> float:
         return self.m_p * self.k_q + self.m_q * self.k_p
 
-    @property
+    @cached_property
     def c21(self) -> float:
         return self.g**2 - self.m_p * self.a_q - self.m_q * self.a_p
 
-    @property
+    @cached_property
     def e0(self) -> float:
         return self.k_p * self.k_q
 
-    @property
+    @cached_property
     def e2_coef(self) -> float:
         """E2 of Eq. (7): coefficient of u (Omega^2) in E."""
         return -(self.k_p * self.a_q + self.k_q * self.a_p)
 
-    @property
+    @cached_property
     def e4(self) -> float:
         return self.a_p * self.a_q
 
     # Split relation C4^2 (x2 - x1)^2 = d0 + d1 u + d2 u^2, free of cancellation.
-    @property
+    @cached_property
     def delta0(self) -> float:
         return self.m_p * self.k_q - self.m_q * self.k_p
 
-    @property
+    @cached_property
     def delta1(self) -> float:
         return -(self.m_p * self.a_q - self.m_q * self.a_p)
 
-    @property
+    @cached_property
     def sigma0(self) -> float:
         return self.c20
 
-    @property
+    @cached_property
     def sigma1(self) -> float:
         return -(self.m_p * self.a_q + self.m_q * self.a_p)
 
-    @property
+    @cached_property
     def d0(self) -> float:
         return self.delta0**2
 
-    @property
+    @cached_property
     def d1(self) -> float:
         return 2 * self.delta0 * self.delta1 + 2 * self.g**2 * self.sigma0
 
-    @property
+    @cached_property
     def d2(self) -> float:
         return self.delta1**2 + 2 * self.g**2 * self.sigma1 + self.g**4
 
@@ -228,18 +229,18 @@ class OperatingPoint:
         # Build eagerly so that an invalid bias fails at construction, never later.
         _ = self.sense, self.drive
 
-    @property
+    @cached_property
     def mass_ref(self) -> float:
         """Reference mass rho a b L, kg."""
         return self.device.beam_mass_per_length * self.device.beam_length
 
-    @property
+    @cached_property
     def stiffness_ref(self) -> float:
         """Reference stiffness E I_drive / L^3, N/m."""
         d = self.device
         return d.youngs_modulus * d.area_moment_drive / d.beam_length**3
 
-    @property
+    @cached_property
     def time_ref_s(self) -> float:
         """t_ref = sqrt(mass_ref / stiffness_ref), s (the paper's kappa)."""
         return math.sqrt(self.mass_ref / self.stiffness_ref)
