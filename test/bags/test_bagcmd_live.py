@@ -386,7 +386,14 @@ def test_record_of_the_three_axis_unit_keeps_each_axis(tmp_path: Path) -> None:
             ex.spin_once(timeout_sec=0.1)
         assert got, "rate_estimator published nothing"
         rec = Proc([_script("cberb"), "record", str(bag), "--json"], domain, tmp_path / "r.log")
-        rec.wait_for(_recorded_enough(rec, 1500), "topics and 1500 messages recorded")
+
+        # Every topic but the command: three frequencies, two Imu, temperature, applied rate,
+        # diagnostics (1 Hz, the last to come).
+        def every_topic() -> bool:
+            prog = rec.progress()
+            return prog is not None and prog[2] >= 8 and prog[0] >= 1500
+
+        rec.wait_for(every_topic, "8 topics and 1500 messages recorded")
         code, out = rec.stop(signal.SIGINT)
     finally:
         ex.shutdown(timeout_sec=1.0)
