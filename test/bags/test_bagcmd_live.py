@@ -75,10 +75,13 @@ def live_gyro(tmp_path_factory: pytest.TempPathFactory) -> Iterator[int]:
             p.stop()
 
 
-def _recorded_enough(rec: Proc, messages: int) -> Callable[[], bool]:
+def _recorded_enough(rec: Proc, messages: int, topics: int = 6) -> Callable[[], bool]:
+    """``topics`` have delivered and ``messages`` are written. A profile-driven gyro_sim and
+    rate_estimator give six of the default topics (no command), rate_estimate the last."""
+
     def pred() -> bool:
         prog = rec.progress()
-        return prog is not None and prog[2] >= 5 and prog[0] >= messages
+        return prog is not None and prog[2] >= topics and prog[0] >= messages
 
     return pred
 
@@ -111,7 +114,7 @@ def _check_replay_and_resimulation(bag: Path) -> None:
 def test_record_then_ctrl_c_gives_a_clean_bag(live_gyro: int, tmp_path: Path) -> None:
     bag = tmp_path / "rec"
     rec = Proc([_script("cberb"), "record", str(bag), "--json"], live_gyro, tmp_path / "r.log")
-    rec.wait_for(_recorded_enough(rec, 600), "5 topics and 600 messages recorded")
+    rec.wait_for(_recorded_enough(rec, 600), "6 topics and 600 messages recorded")
     code, out = rec.stop(signal.SIGINT)
     assert code == 0, rec.lines[-5:]
     result = json.loads(out)
@@ -140,7 +143,7 @@ def test_record_then_ctrl_c_gives_a_clean_bag(live_gyro: int, tmp_path: Path) ->
 def test_sigkill_then_bag_repair_recovers_what_was_flushed(live_gyro: int, tmp_path: Path) -> None:
     bag = tmp_path / "killed"
     rec = Proc([_script("cberb"), "record", str(bag)], live_gyro, tmp_path / "k.log")
-    rec.wait_for(_recorded_enough(rec, 500), "5 topics and 500 messages recorded")
+    rec.wait_for(_recorded_enough(rec, 500), "6 topics and 500 messages recorded")
     written, flushed, report = kill_recording_and_repair(rec, bag)
     assert flushed == written, "the recorder flushes before it reports"
     assert report["was_damaged"]
@@ -329,7 +332,7 @@ def test_recording_replays_with_its_operating_point_from_each_source(tmp_path: P
             lambda: len(seen) >= 300 and (rec.progress() or (0, 0, 0))[2] >= 3,
         )
         assert len(seen) >= 300, f"rate_estimator published {len(seen)} estimates"
-        rec.wait_for(_recorded_enough(rec, 800), "5 topics and 800 messages recorded")
+        rec.wait_for(_recorded_enough(rec, 800, 5), "5 topics and 800 messages recorded")
         code, _ = rec.stop(signal.SIGINT)
         assert code == 0, rec.lines[-5:]
     finally:
