@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import sys
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
@@ -52,6 +53,7 @@ __all__ = [
     "run",
     "stamp_from_ns",
     "to_status",
+    "until_shutdown",
 ]
 
 # Sensor topics: a reliable publisher matches both reliable subscribers (the default
@@ -144,6 +146,41 @@ def to_status(diagnosis: Diagnosis, name: str) -> DiagnosticStatus:
         hardware_id=HARDWARE_ID,
         values=[KeyValue(key=k, value=v) for k, v in diagnosis.values],
     )
+
+
+def until_shutdown(node: Node, callback: Callable[..., None]) -> Callable[..., None]:
+    """``callback``, quiet when the context shuts down under it.
+
+    rclpy's signal handler shuts the context down from another thread: a timer or
+    subscription callback already running then fails to publish ("publisher's context is
+    invalid"), and the executor would log that as FATAL with a traceback on a clean Ctrl-C.
+    Any other error still raises.
+    """
+
+    def shutting_down() -> bool:
+        return not node.context.ok() or stop_requested()
+
+    # The same arity as ``callback``: executors pass a timer's TimerInfo to a callback that
+    # takes an argument.
+    if inspect.signature(callback).parameters:
+
+        def guarded_message(msg: Any) -> None:
+            try:
+                callback(msg)
+            except _RCLError:
+                if not shutting_down():
+                    raise
+
+        return guarded_message
+
+    def guarded() -> None:
+        try:
+            callback()
+        except _RCLError:
+            if not shutting_down():
+                raise
+
+    return guarded
 
 
 class ConfiguredNode(Node):

@@ -52,6 +52,7 @@ from ._common import (
     ImuTemplate,
     stamp_from_ns,
     to_status,
+    until_shutdown,
 )
 from ._parameters import profile_from, specs
 
@@ -61,6 +62,18 @@ __all__ = ["GyroSimNode"]
 # back-filling every missed sample.
 _MAX_CATCH_UP_NS = NS_PER_S // 2
 _THROTTLE_S = 5.0
+
+
+def _publish_heard(pub: Any, msg: Any) -> None:
+    """Publish a side topic only while something subscribes to it.
+
+    ``imu/data_raw`` always goes out; the frequencies, the temperature and the applied rate
+    cost a publication each (about 7 us, three quarters of a sample's work at 1 kHz) that a
+    stack reading only the Imu does not want. The samples are computed, and every random
+    stream advances, either way: what a subscriber receives does not depend on the others.
+    """
+    if pub.get_subscription_count():
+        pub.publish(msg)
 
 
 class GyroSimNode(ConfiguredNode):
@@ -152,8 +165,8 @@ class GyroSimNode(ConfiguredNode):
                 Temperature, "temperature", self._on_temperature, INPUT_QOS
             )
         self._temperature_msgs = 0
-        self._timer = self.create_timer(self._period / NS_PER_S, self._tick)
-        self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
+        self._timer = self.create_timer(self._period / NS_PER_S, until_shutdown(self, self._tick))
+        self._diag_timer = self.create_timer(1.0, until_shutdown(self, self._publish_diagnostics))
         self._diag_name = status_name(self.get_fully_qualified_name(), GYRO_STATUS_SUFFIX)
         self._live = True
 
@@ -183,7 +196,9 @@ class GyroSimNode(ConfiguredNode):
                 self._unit.retune(sample_rate_hz=NS_PER_S / self._period)
             self.destroy_timer(self._timer)
             # The next sample keeps its time; only the spacing after it changes.
-            self._timer = self.create_timer(self._period / NS_PER_S, self._tick)
+            self._timer = self.create_timer(
+                self._period / NS_PER_S, until_shutdown(self, self._tick)
+            )
         if "profile" in derived:
             self._profile = derived["profile"]
             if "profile" in changed:
@@ -342,12 +357,12 @@ class GyroSimNode(ConfiguredNode):
         t = self._temp
         t.header.stamp = stamp
         t.temperature = kelvin_to_celsius(s.temperature_k)
-        self._pub_temp.publish(t)
-        self._pub_freq.publish(f)
+        _publish_heard(self._pub_temp, t)
+        _publish_heard(self._pub_freq, f)
         a = self._applied
         a.header.stamp = stamp
         a.vector.x, a.vector.y, a.vector.z = applied_vector((s.rate_rad_s,), self._axis)
-        self._pub_applied.publish(a)
+        _publish_heard(self._pub_applied, a)
         if s.valid:
             self._pub_imu.publish(self._imu.fill(stamp, s.rate_estimate_rad_s, s.rate_variance))
             self._totals["published"] += 1
@@ -484,7 +499,7 @@ class GyroSimNode(ConfiguredNode):
         t = self._temp
         t.header.stamp = stamp
         t.temperature = kelvin_to_celsius(s.temperature_k)
-        self._pub_temp.publish(t)
+        _publish_heard(self._pub_temp, t)
         rates = [0.0, 0.0, 0.0]
         variances = [UNMEASURED_VARIANCE] * 3
         for i, (g, f, pub) in enumerate(zip(s, self._freq_axes, self._pub_freq_axes, strict=True)):
@@ -492,7 +507,7 @@ class GyroSimNode(ConfiguredNode):
             f.vector.x = g.lower_hz
             f.vector.y = g.upper_hz
             f.vector.z = float(g.whirl)
-            pub.publish(f)
+            _publish_heard(pub, f)
             if g.valid:
                 rates[i] = g.rate_estimate_rad_s
                 variances[i] = g.rate_variance
@@ -508,7 +523,7 @@ class GyroSimNode(ConfiguredNode):
         a = self._applied
         a.header.stamp = stamp
         a.vector.x, a.vector.y, a.vector.z = (g.rate_rad_s for g in s)
-        self._pub_applied.publish(a)
+        _publish_heard(self._pub_applied, a)
         if not all(valid):
             self._counts["invalid"] += 1
             self._totals["invalid"] += 1

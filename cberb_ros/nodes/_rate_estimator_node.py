@@ -38,7 +38,14 @@ from ..model.reduced import OperatingPoint
 from ..sensor.diagnostics import diagnose, diagnose_axes
 from ..sensor.estimation import RateEstimator, VarianceCache
 from ..sensor.settings import ESTIMATOR
-from ._common import INPUT_QOS, SENSOR_QOS, ConfiguredNode, ImuTemplate, to_status
+from ._common import (
+    INPUT_QOS,
+    SENSOR_QOS,
+    ConfiguredNode,
+    ImuTemplate,
+    to_status,
+    until_shutdown,
+)
 from ._parameters import FOLLOWED_NAMES, specs
 
 __all__ = ["RateEstimatorNode"]
@@ -73,9 +80,12 @@ class RateEstimatorNode(ConfiguredNode):
         self._pub = self.create_publisher(Imu, "rate_estimate", SENSOR_QOS)
         self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._sub = self.create_subscription(
-            Vector3Stamped, "modal_frequencies", self._on_frequencies, INPUT_QOS
+            Vector3Stamped,
+            "modal_frequencies",
+            until_shutdown(self, self._on_frequencies),
+            INPUT_QOS,
         )
-        self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
+        self._diag_timer = self.create_timer(1.0, until_shutdown(self, self._publish_diagnostics))
         self._diag_name = status_name(self.get_fully_qualified_name(), ESTIMATOR_STATUS_SUFFIX)
 
         self._sim_name = _resolve_node_name(str(cfg["simulator_node"]), self.get_namespace())
@@ -185,7 +195,10 @@ class RateEstimatorNode(ConfiguredNode):
         """With compensation on, follow gyro_sim's on-chip sensor (``imu/temperature``)."""
         if self._temp_sub is None and self.temperature.temperature_compensation:
             self._temp_sub = self.create_subscription(
-                Temperature, "imu/temperature", self._on_temperature, INPUT_QOS
+                Temperature,
+                "imu/temperature",
+                until_shutdown(self, self._on_temperature),
+                INPUT_QOS,
             )
 
     def _on_temperature(self, msg: Temperature) -> None:
@@ -293,7 +306,7 @@ class RateEstimatorNode(ConfiguredNode):
             self.create_subscription(
                 Vector3Stamped,
                 f"modal_frequencies/{a}",
-                lambda msg, i=i: self._on_axis_frequencies(i, msg),
+                until_shutdown(self, lambda msg, i=i: self._on_axis_frequencies(i, msg)),
                 INPUT_QOS,
             )
             for i, a in enumerate(AXES)
