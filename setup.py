@@ -6,6 +6,7 @@ Works both under colcon on a ROS 2 install (rclpy from the distribution) and wit
 
 from __future__ import annotations
 
+import glob
 import os
 
 from setuptools import find_packages, setup
@@ -30,6 +31,8 @@ def _sample_bags() -> list[tuple[str, list[str]]]:
 data_files = [
     ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
     ("share/" + package_name, ["package.xml", "LICENSE", "CHANGELOG.rst"]),
+    # Launch files for `ros2 launch cberb_ros <file>` (README "Launch").
+    ("share/" + package_name + "/launch", sorted(glob.glob("launch/*.launch.py", root_dir=here))),
     *_sample_bags(),
 ]
 

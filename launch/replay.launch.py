@@ -1,0 +1,130 @@
+"""A recorded run fed back into ROS: ``cberb play`` of a bag with /clock, the nodes on it.
+
+    ros2 launch cberb_ros replay.launch.py bag:=my_run
+    ros2 launch cberb_ros replay.launch.py with_estimator:=false loop:=true
+
+``cberb play`` publishes the bag's topics at their recorded spacing and /clock from the
+bag's log time; rate_estimator runs with ``use_sim_time`` and follows the player's
+parameters (the bag's operating point), publishing a new ``rate_estimate`` in place of the
+recorded one. The stack's own nodes, included next to this file, take ``use_sim_time:=true``.
+The launch ends when the bag has played (unless ``loop``).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+from launch import LaunchContext, LaunchDescription
+from launch.actions import (
+    DeclareLaunchArgument,
+    EmitEvent,
+    ExecuteProcess,
+    OpaqueFunction,
+    RegisterEventHandler,
+)
+from launch.event_handlers import OnProcessExit
+from launch.events import Shutdown
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+from launch_ros.actions import Node
+from launch_ros.substitutions import ExecutableInPackage, FindPackageShare
+
+from cberb_ros.launching import BOOL_CHOICES, is_true, play_topics
+
+PACKAGE = "cberb_ros"
+# cberb play's node: it declares the bag's gyro_sim parameters for rate_estimator to follow.
+PLAYER_NODE = "/cberb_player"
+
+ARGUMENTS = [
+    DeclareLaunchArgument(
+        "bag",
+        default_value=PathJoinSubstitution([FindPackageShare(PACKAGE), "bags", "live_sine"]),
+        description="bag directory or .mcap file to play; default: the installed sample "
+        "bag live_sine (a cberb record of gyro_sim and rate_estimator)",
+    ),
+    DeclareLaunchArgument(
+        "rate",
+        default_value="1.0",
+        description="playback speed factor (recorded spacing divided by it)",
+    ),
+    DeclareLaunchArgument(
+        "loop",
+        default_value="false",
+        description="restart the bag at its end until Ctrl-C (/clock jumps back)",
+        choices=BOOL_CHOICES,
+    ),
+    DeclareLaunchArgument(
+        "delay",
+        default_value="2.0",
+        description="seconds cberb play waits for subscribers before the first message",
+    ),
+    DeclareLaunchArgument(
+        "with_estimator",
+        default_value="true",
+        description="start rate_estimator on /clock at the bag's operating point; the "
+        "recorded rate_estimate is then not played",
+        choices=BOOL_CHOICES,
+    ),
+]
+
+
+def _value(context: LaunchContext, name: str) -> str:
+    return LaunchConfiguration(name).perform(context)
+
+
+def _number(context: LaunchContext, name: str, *, positive: bool) -> str:
+    text = _value(context, name)
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and (value > 0 if positive else value >= 0)):
+        allowed = "a finite number > 0" if positive else "a finite number >= 0"
+        msg = f"{name} {text!r}: allowed: {allowed}"
+        raise RuntimeError(msg)
+    return text
+
+
+def _entities(context: LaunchContext) -> list[object]:
+    from cberb_ros.bags import BagError, BagReader
+
+    bag = _value(context, "bag")
+    with_estimator = is_true(_value(context, "with_estimator"))
+    try:
+        with BagReader(bag) as reader:
+            topics = play_topics(reader.topics, with_estimator=with_estimator)
+    except (BagError, OSError) as exc:
+        msg = f"bag {bag!r}: {exc}"
+        raise RuntimeError(msg) from None
+    cmd = [ExecutableInPackage("cberb", PACKAGE).perform(context), "play", os.fspath(bag)]
+    cmd += ["--clock", "--rate", _number(context, "rate", positive=True)]
+    cmd += ["--delay", _number(context, "delay", positive=False)]
+    if is_true(_value(context, "loop")):
+        cmd.append("--loop")
+    cmd += ["--topics", *topics]
+    player = ExecuteProcess(cmd=cmd, name="cberb_play", output="screen")
+    entities: list[object] = [
+        player,
+        RegisterEventHandler(
+            OnProcessExit(
+                target_action=player,
+                on_exit=[EmitEvent(event=Shutdown(reason="cberb play ended"))],
+            )
+        ),
+    ]
+    if with_estimator:
+        entities.append(
+            Node(
+                package=PACKAGE,
+                executable="rate_estimator",
+                name="rate_estimator",
+                parameters=[{"use_sim_time": True, "simulator_node": PLAYER_NODE}],
+                output="screen",
+            )
+        )
+    return entities
+
+
+def generate_launch_description() -> LaunchDescription:
+    """The launch description ``ros2 launch cberb_ros replay.launch.py`` runs."""
+    return LaunchDescription([*ARGUMENTS, OpaqueFunction(function=_entities)])
