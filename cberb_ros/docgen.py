@@ -13,6 +13,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+from .launching import argument_table
 from .sensor.settings import parameter_table
 
 __all__ = ["BLOCKS", "FILES", "main", "render"]
@@ -20,6 +21,8 @@ __all__ = ["BLOCKS", "FILES", "main", "render"]
 BLOCKS: dict[str, Callable[[], str]] = {
     "parameters": lambda: parameter_table(),
     "parameters-detailed": lambda: parameter_table(detailed=True),
+    "launch-gyro-sim": lambda: argument_table("gyro_sim.launch.py"),
+    "launch-replay": lambda: argument_table("replay.launch.py"),
 }
 FILES = ("README.md", "docs/nodes.md")
 

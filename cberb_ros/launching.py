@@ -7,21 +7,33 @@ machine without ``launch`` and ``launch_ros`` (neither has a wheel).
 
 from __future__ import annotations
 
+import ast
 import datetime as _dt
+import math
 import re
 from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
 
 from .interfaces import DIAGNOSTICS, RATE_ESTIMATE, RECORDED_TOPICS
+
+RATE_ESTIMATE_RELATIVE = RATE_ESTIMATE.lstrip("/")
 
 __all__ = [
     "BOOL_CHOICES",
     "IMU_DATA_RAW_RELATIVE",
+    "RATE_ESTIMATE_RELATIVE",
+    "LAUNCH_DIR",
+    "LaunchArgument",
     "LaunchArgumentError",
     "absolute_namespace",
+    "argument_table",
+    "declared_arguments",
     "default_bag_dir",
     "gyro_remappings",
     "is_true",
     "node_parameters",
+    "play_command",
     "play_topics",
     "record_command",
     "record_topics",
@@ -170,11 +182,159 @@ def record_command(executable: str, bag_dir: str, topics: Sequence[str]) -> list
     return [executable, "record", bag_dir, "--topics", *topics]
 
 
-def play_topics(bag_topics: Iterable[str], *, with_estimator: bool) -> list[str]:
-    """The topics ``replay.launch.py`` plays: all, but not the recorded ``rate_estimate``
-    when a live rate_estimator publishes a new one."""
-    names = sorted(bag_topics)
-    if with_estimator:
-        suffix = RATE_ESTIMATE  # "/rate_estimate", also under a namespace
-        names = [t for t in names if not (t == suffix or t.endswith(suffix))]
-    return names
+def _number(name: str, text: str, *, positive: bool) -> str:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and (value > 0 if positive else value >= 0)):
+        allowed = "a finite number > 0" if positive else "a finite number >= 0"
+        msg = f"{name} {text!r}: allowed: {allowed}"
+        raise LaunchArgumentError(msg)
+    return text
+
+
+def play_command(
+    executable: str, bag: str, *, rate: str, delay: str, loop: bool, topics: Sequence[str]
+) -> list[str]:
+    """The ``cberb play`` command line of ``replay.launch.py`` (always with /clock).
+
+    Raises:
+        LaunchArgumentError: ``rate`` not a finite number > 0, ``delay`` not one >= 0.
+    """
+    cmd = [executable, "play", bag, "--clock", "--rate", _number("rate", rate, positive=True)]
+    cmd += ["--delay", _number("delay", delay, positive=False)]
+    if loop:
+        cmd.append("--loop")
+    return [*cmd, "--topics", *topics]
+
+
+def play_topics(bag_topics: Iterable[str], estimate_topic: str | None) -> list[str]:
+    """The topics ``replay.launch.py`` plays: all of the bag's, but ``estimate_topic`` (the
+    recorded ``rate_estimate`` a live rate_estimator replaces), when given."""
+    return [t for t in sorted(bag_topics) if t != estimate_topic]
+
+
+# --- the launch files' arguments, read without launch (docs, tests) -------------------------
+# The source tree's launch/ folder (the installed files live in share/cberb_ros/launch).
+LAUNCH_DIR = Path(__file__).resolve().parents[1] / "launch"
+
+
+@dataclass(frozen=True)
+class LaunchArgument:
+    """One ``DeclareLaunchArgument`` of a launch file, as its source states it."""
+
+    name: str
+    default: str
+    description: str
+    choices: tuple[str, ...]
+    line: int
+
+
+def _keyword(call: ast.Call, name: str) -> ast.expr | None:
+    return next((k.value for k in call.keywords if k.arg == name), None)
+
+
+def _default_text(node: ast.expr) -> str:
+    """A default as the launch file's reader knows it; substitutions in launch's syntax."""
+    if isinstance(node, ast.Constant) and isinstance(node.value, str):
+        return node.value
+    # PathJoinSubstitution([FindPackageShare(pkg), "a", "b"]) -> $(find-pkg-share pkg)/a/b
+    if (
+        isinstance(node, ast.Call)
+        and getattr(node.func, "id", "") == "PathJoinSubstitution"
+        and node.args
+        and isinstance(node.args[0], ast.List)
+    ):
+        parts: list[str] = []
+        for part in node.args[0].elts:
+            if isinstance(part, ast.Call) and getattr(part.func, "id", "") == "FindPackageShare":
+                parts.append("$(find-pkg-share cberb_ros)")
+            elif isinstance(part, ast.Constant) and isinstance(part.value, str):
+                parts.append(part.value)
+            else:
+                break
+        else:
+            return "/".join(parts)
+    msg = f"default {ast.unparse(node)!r}: not a string or a package-share path"
+    raise LaunchArgumentError(msg)
+
+
+def _choices(node: ast.expr | None) -> tuple[str, ...]:
+    """``choices=``: a list of strings, ``BOOL_CHOICES``, or ``["", *setting(NAME).choices]``."""
+    if node is None:
+        return ()
+    if isinstance(node, ast.Name) and node.id == "BOOL_CHOICES":
+        return tuple(BOOL_CHOICES)
+    if not isinstance(node, ast.List):
+        raise LaunchArgumentError(f"choices {ast.unparse(node)!r}: not a list")
+    out: list[str] = []
+    for elt in node.elts:
+        if isinstance(elt, ast.Constant) and isinstance(elt.value, str):
+            out.append(elt.value)
+            continue
+        attr = elt.value if isinstance(elt, ast.Starred) else None
+        call = attr.value if isinstance(attr, ast.Attribute) and attr.attr == "choices" else None
+        if (
+            isinstance(call, ast.Call)
+            and getattr(call.func, "id", "") == "setting"
+            and call.args
+            and isinstance(call.args[0], ast.Constant)
+        ):
+            from .sensor.settings import setting
+
+            out.extend(setting(str(call.args[0].value)).choices)
+            continue
+        raise LaunchArgumentError(f"choice {ast.unparse(elt)!r}: not a string or a setting's")
+    return tuple(out)
+
+
+def declared_arguments(source: str) -> list[LaunchArgument]:
+    """The ``DeclareLaunchArgument(...)`` calls of a launch file's source, in order.
+
+    Raises:
+        LaunchArgumentError: A declaration without a literal name, a default or a
+            description.
+    """
+    found: list[LaunchArgument] = []
+    for node in ast.walk(ast.parse(source)):
+        if not isinstance(node, ast.Call):
+            continue
+        func = node.func
+        called = func.id if isinstance(func, ast.Name) else getattr(func, "attr", "")
+        if called != "DeclareLaunchArgument":
+            continue
+        where = f"line {node.lineno}"
+        if not (node.args and isinstance(node.args[0], ast.Constant)):
+            raise LaunchArgumentError(f"{where}: the argument's name is not a literal")
+        name = str(node.args[0].value)
+        default = _keyword(node, "default_value")
+        description = _keyword(node, "description")
+        if default is None:
+            raise LaunchArgumentError(f"{where}: argument {name!r} has no default_value")
+        if not (isinstance(description, ast.Constant) and str(description.value).strip()):
+            raise LaunchArgumentError(f"{where}: argument {name!r} has no literal description")
+        found.append(
+            LaunchArgument(
+                name=name,
+                default=_default_text(default),
+                description=str(description.value),
+                choices=_choices(_keyword(node, "choices")),
+                line=node.lineno,
+            )
+        )
+    return sorted(found, key=lambda a: a.line)
+
+
+def argument_table(file_name: str, launch_dir: Path = LAUNCH_DIR) -> str:
+    """The Markdown table of one launch file's arguments (README "Launch")."""
+    source = (launch_dir / file_name).read_text(encoding="utf-8")
+    lines = ["| argument | default | values | description |", "|---|---|---|---|"]
+    for a in declared_arguments(source):
+        default = f"`{a.default}`" if a.default else "(empty)"
+        values = ", ".join(f"`{c}`" for c in a.choices if c)
+        if "" in a.choices:
+            values += ", or empty"
+        description = a.description.replace("|", "\\|")
+        lines.append(f"| `{a.name}` | {default} | {values} | {description} |")
+    return "\n".join(lines) + "\n"

@@ -22,7 +22,6 @@ from launch_ros.substitutions import ExecutableInPackage
 
 from cberb_ros.launching import (
     BOOL_CHOICES,
-    IMU_DATA_RAW_RELATIVE,
     LaunchArgumentError,
     absolute_namespace,
     default_bag_dir,
@@ -71,7 +70,7 @@ ARGUMENTS = [
     ),
     DeclareLaunchArgument(
         "imu_topic",
-        default_value=IMU_DATA_RAW_RELATIVE,
+        default_value="imu/data_raw",
         description="topic gyro_sim publishes its Imu on (remap of imu/data_raw), "
         "e.g. /imu/data; relative names resolve in the namespace",
     ),
@@ -109,18 +108,15 @@ def _value(context: LaunchContext, name: str) -> str:
 def _entities(context: LaunchContext) -> list[object]:
     """The nodes and the recorder, from the arguments' values."""
     pushed = context.launch_configurations.get("ros_namespace")
-    try:
-        namespace = absolute_namespace(pushed, _value(context, "namespace"))
-        remaps = gyro_remappings(_value(context, "imu_topic"), _value(context, "truth_topic"))
-        use_sim_time = is_true(_value(context, "use_sim_time"))
-    except LaunchArgumentError as exc:
-        raise RuntimeError(str(exc)) from None
+    namespace = absolute_namespace(pushed, _value(context, "namespace"))
+    remaps = gyro_remappings(_value(context, "imu_topic"), _value(context, "truth_topic"))
+    use_sim_time = is_true(_value(context, "use_sim_time"))
     params_file = _value(context, "params_file")
     files: list[object] = []
     if params_file:
         if not os.path.isfile(params_file):
             msg = f"params_file {params_file!r}: no such file"
-            raise RuntimeError(msg)
+            raise LaunchArgumentError(msg)
         files.append(params_file)
     axis = _value(context, "sensitive_axis")
     entities: list[object] = [
@@ -160,7 +156,7 @@ def _entities(context: LaunchContext) -> list[object]:
         bag = _value(context, "bag") or default_bag_dir()
         if os.path.exists(bag):
             msg = f"bag {bag!r}: exists already; cberb record writes a new directory"
-            raise RuntimeError(msg)
+            raise LaunchArgumentError(msg)
         cberb = ExecutableInPackage("cberb", PACKAGE).perform(context)
         entities.append(
             ExecuteProcess(

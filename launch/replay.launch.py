@@ -12,7 +12,6 @@ The launch ends when the bag has played (unless ``loop``).
 
 from __future__ import annotations
 
-import math
 import os
 
 from launch import LaunchContext, LaunchDescription
@@ -29,7 +28,16 @@ from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import ExecutableInPackage, FindPackageShare
 
-from cberb_ros.launching import BOOL_CHOICES, is_true, play_topics
+from cberb_ros.launching import (
+    BOOL_CHOICES,
+    RATE_ESTIMATE_RELATIVE,
+    LaunchArgumentError,
+    absolute_namespace,
+    is_true,
+    play_command,
+    play_topics,
+    resolve_topic,
+)
 
 PACKAGE = "cberb_ros"
 # cberb play's node: it declares the bag's gyro_sim parameters for rate_estimator to follow.
@@ -59,6 +67,12 @@ ARGUMENTS = [
         description="seconds cberb play waits for subscribers before the first message",
     ),
     DeclareLaunchArgument(
+        "namespace",
+        default_value="",
+        description="namespace of rate_estimator: the one the bag's gyro topics were "
+        "recorded in (gyro_sim.launch.py namespace:=...); empty: the root",
+    ),
+    DeclareLaunchArgument(
         "with_estimator",
         default_value="true",
         description="start rate_estimator on /clock at the bag's operating point; the "
@@ -72,36 +86,28 @@ def _value(context: LaunchContext, name: str) -> str:
     return LaunchConfiguration(name).perform(context)
 
 
-def _number(context: LaunchContext, name: str, *, positive: bool) -> str:
-    text = _value(context, name)
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and (value > 0 if positive else value >= 0)):
-        allowed = "a finite number > 0" if positive else "a finite number >= 0"
-        msg = f"{name} {text!r}: allowed: {allowed}"
-        raise RuntimeError(msg)
-    return text
-
-
 def _entities(context: LaunchContext) -> list[object]:
     from cberb_ros.bags import BagError, BagReader
 
     bag = _value(context, "bag")
     with_estimator = is_true(_value(context, "with_estimator"))
+    pushed = context.launch_configurations.get("ros_namespace")
+    namespace = absolute_namespace(pushed, _value(context, "namespace"))
+    estimate = resolve_topic(RATE_ESTIMATE_RELATIVE, namespace) if with_estimator else None
     try:
         with BagReader(bag) as reader:
-            topics = play_topics(reader.topics, with_estimator=with_estimator)
+            topics = play_topics(reader.topics, estimate)
     except (BagError, OSError) as exc:
         msg = f"bag {bag!r}: {exc}"
-        raise RuntimeError(msg) from None
-    cmd = [ExecutableInPackage("cberb", PACKAGE).perform(context), "play", os.fspath(bag)]
-    cmd += ["--clock", "--rate", _number(context, "rate", positive=True)]
-    cmd += ["--delay", _number(context, "delay", positive=False)]
-    if is_true(_value(context, "loop")):
-        cmd.append("--loop")
-    cmd += ["--topics", *topics]
+        raise LaunchArgumentError(msg) from None
+    cmd = play_command(
+        ExecutableInPackage("cberb", PACKAGE).perform(context),
+        os.fspath(bag),
+        rate=_value(context, "rate"),
+        delay=_value(context, "delay"),
+        loop=is_true(_value(context, "loop")),
+        topics=topics,
+    )
     player = ExecuteProcess(cmd=cmd, name="cberb_play", output="screen")
     entities: list[object] = [
         player,
@@ -118,6 +124,7 @@ def _entities(context: LaunchContext) -> list[object]:
                 package=PACKAGE,
                 executable="rate_estimator",
                 name="rate_estimator",
+                namespace=namespace,
                 parameters=[{"use_sim_time": True, "simulator_node": PLAYER_NODE}],
                 output="screen",
             )

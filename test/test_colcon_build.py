@@ -178,3 +178,28 @@ def test_installed_cberb_help_runs(workspace: Workspace) -> None:
     # The physics, bag and demo subcommands are all part of the installed command.
     for sub in ("pull-in", "simulate", "replay", "bag-repair", "demo"):
         assert sub in result.stdout, sub
+
+
+def test_launch_files_installed(workspace: Workspace, monkeypatch: pytest.MonkeyPatch) -> None:
+    """`ros2 launch cberb_ros FILE` finds FILE in the package's share/cberb_ros/launch."""
+    src = REPO / "launch"
+    shipped = sorted(p.name for p in src.glob("*.launch.py"))
+    assert shipped == ["gyro_sim.launch.py", "replay.launch.py"]
+    monkeypatch.setenv("AMENT_PREFIX_PATH", workspace.env()["AMENT_PREFIX_PATH"])
+    installed = Path(ament_packages.get_package_share_directory(PACKAGE)) / "launch"
+    assert installed == workspace.prefix / "share" / PACKAGE / "launch"
+    assert sorted(p.name for p in installed.iterdir()) == shipped
+    for name in shipped:
+        assert (installed / name).read_bytes() == (src / name).read_bytes(), name
+    # They import cberb_ros.launching, which the installed package holds.
+    result = subprocess.run(
+        [sys.executable, "-c", "import cberb_ros.launching as m; print(m.__file__)"],
+        cwd=workspace.root,
+        env=workspace.env(),
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert result.returncode == 0, result.stderr
+    assert Path(result.stdout.strip()).is_relative_to(workspace.prefix), result.stdout
