@@ -63,8 +63,9 @@ ARGUMENTS = [
     ),
     DeclareLaunchArgument(
         "delay",
-        default_value="2.0",
-        description="seconds cberb play waits for subscribers before the first message",
+        default_value="3.0",
+        description="seconds cberb play waits before the first message (rate_estimator "
+        "and the stack start meanwhile)",
     ),
     DeclareLaunchArgument(
         "namespace",
@@ -98,7 +99,7 @@ def _entities(context: LaunchContext) -> list[object]:
         with BagReader(bag) as reader:
             topics = play_topics(reader.topics, estimate)
     except (BagError, OSError) as exc:
-        msg = f"bag {bag!r}: {exc}"
+        msg = f"bag: {exc}"
         raise LaunchArgumentError(msg) from None
     cmd = play_command(
         ExecutableInPackage("cberb", PACKAGE).perform(context),
