@@ -33,6 +33,8 @@ data_files = [
     ("share/" + package_name, ["package.xml", "LICENSE", "CHANGELOG.rst"]),
     # Launch files for `ros2 launch cberb_ros <file>` (README "Launch").
     ("share/" + package_name + "/launch", sorted(glob.glob("launch/*.launch.py", root_dir=here))),
+    # Parameter files for `--params-file` (config/gyro_sim.yaml: gyro_sim behind a simulator).
+    ("share/" + package_name + "/config", ["config/gyro_sim.yaml"]),
     *_sample_bags(),
 ]
 
