@@ -261,3 +261,66 @@ def test_installed_params_file_starts_the_installed_gyro_sim(workspace: Workspac
         proc.send_signal(2)
         out, _ = proc.communicate(timeout=20)
     assert proc.returncode == 0, out.decode(errors="replace")[-2000:]
+
+
+def test_launch_parameters_over_the_params_file_on_the_installed_nodes(
+    workspace: Workspace, tmp_path: Path
+) -> None:
+    """Both colcon-built nodes start as gyro_sim.launch.py starts them with `params_file`:
+    the file, then the launch file's own values in a second --params-file keyed by the full
+    node name (what launch_ros writes for a Node's dict parameters), which win."""
+    pytest.importorskip("rclpy")
+    import _rosutil as ru
+    import yaml
+    from rcl_interfaces.msg import Parameter as ParameterMsg
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.parameter import Parameter
+
+    from cberb_ros.launching import node_parameters
+
+    params = workspace.prefix / "share" / PACKAGE / "config" / "gyro_sim.yaml"
+    assert yaml.safe_load(params.read_text())["/**/gyro_sim"]["ros__parameters"]["use_sim_time"]
+    domain = ru.private_domain(38)
+    env = workspace.env()
+    env.update(ru.child_env(domain))
+    procs = []
+    for node, gyro in (("gyro_sim", True), ("rate_estimator", False)):
+        # use_sim_time:=false (the argument's default) over the file's true; input unset.
+        own = {
+            f"/robot/{node}": {"ros__parameters": node_parameters(use_sim_time=False, gyro=gyro)}
+        }
+        overrides = tmp_path / f"{node}.yaml"
+        overrides.write_text(yaml.safe_dump(own))
+        argv = [str(workspace.prefix / "lib" / PACKAGE / node), "--ros-args"]
+        argv += ["-r", f"__node:={node}", "-r", "__ns:=/robot"]
+        argv += ["--params-file", str(params), "--params-file", str(overrides)]
+        procs.append(
+            subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        )
+
+    def values(probe: ru.Probe, node: str, names: list[str]) -> list[object]:
+        client = probe.client(GetParameters, f"/robot/{node}/get_parameters")
+        got = probe.call(client, GetParameters.Request(names=names)).values
+        return [
+            Parameter.from_parameter_msg(ParameterMsg(name=n, value=v)).value
+            for n, v in zip(names, got, strict=True)
+        ]
+
+    try:
+        with ru.Probe(domain) as probe:
+            names = ["use_sim_time", "input", "sensitive_axis"]
+            # The launch file's value over the file's; the file's where the launch sets none.
+            assert values(probe, "gyro_sim", names) == [False, "imu", "z"]
+            # rate_estimator takes the same file (no section of its own in it) and the same
+            # clock; it follows the gyro_sim of its namespace (simulator_node is relative).
+            assert values(probe, "rate_estimator", ["use_sim_time", "simulator_node"]) == [
+                False,
+                "gyro_sim",
+            ]
+    finally:
+        outs = []
+        for proc in procs:
+            proc.send_signal(2)
+            outs.append(proc.communicate(timeout=20)[0])
+    for proc, out in zip(procs, outs, strict=True):
+        assert proc.returncode == 0, out.decode(errors="replace")[-2000:]
