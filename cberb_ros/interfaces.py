@@ -11,6 +11,10 @@ from typing import Any
 
 __all__ = [
     "AXES",
+    "AXIS_FREQUENCIES",
+    "THREE_AXES",
+    "SENSITIVE_AXES",
+    "axis_frequencies_topic",
     "DIAGNOSTICS",
     "DIAGNOSTIC_ARRAY",
     "ESTIMATOR_STATUS_SUFFIX",
@@ -27,7 +31,9 @@ __all__ = [
     "RATE_INPUTS",
     "RATE_ESTIMATE",
     "RECORDED_TOPICS",
+    "RECORD_TOPICS",
     "SPIN_RATE_APPLIED",
+    "absent_layout",
     "SPIN_RATE_CMD",
     "TEMPERATURE",
     "TEMPERATURE_INPUT",
@@ -47,6 +53,9 @@ NS_PER_S = 1_000_000_000
 
 # Body axes of the sensor frame (REP 103), in the order of a Vector3.
 AXES = ("x", "y", "z")
+# ``sensitive_axis`` of the three-axis unit: one gyro per body axis.
+THREE_AXES = "xyz"
+SENSITIVE_AXES = (*AXES, THREE_AXES)
 
 # REP 145: a measured axis carries its variance; an axis this sensor does not measure gets
 # this large variance (not -1, which would mark the whole angular velocity as absent).
@@ -75,6 +84,29 @@ TEMPERATURE_INPUT = "/temperature"  # the device temperature gyro_sim takes as i
 # The topics replay needs; RECORDED_TOPICS adds what a bag carries beyond them.
 GYRO_TOPICS = (SPIN_RATE_CMD, MODAL_FREQUENCIES, IMU_DATA_RAW, RATE_ESTIMATE, DIAGNOSTICS)
 RECORDED_TOPICS = (*GYRO_TOPICS, IMU_TEMPERATURE, SPIN_RATE_APPLIED)
+
+
+def axis_frequencies_topic(axis: str) -> str:
+    """The three-axis unit's ``modal_frequencies`` of one gyro: ``/modal_frequencies/<axis>``."""
+    return f"{MODAL_FREQUENCIES}/{axis}"
+
+
+# The three-axis unit's frequency topics, one per gyro; ``cberb record`` subscribes them as
+# well as the one-axis ``/modal_frequencies`` (RECORD_TOPICS), whichever layout runs.
+AXIS_FREQUENCIES = tuple(axis_frequencies_topic(a) for a in AXES)
+RECORD_TOPICS = (*RECORDED_TOPICS, *AXIS_FREQUENCIES)
+
+
+def absent_layout(recorded: set[str] | dict[str, int]) -> tuple[str, ...]:
+    """The frequency topics of the layout a recording did not see (not "missing"): the
+    three axes' when ``/modal_frequencies`` came, the one-axis topic when an axis' came."""
+    if any(t in recorded for t in AXIS_FREQUENCIES):
+        return (MODAL_FREQUENCIES,)
+    if MODAL_FREQUENCIES in recorded:
+        return AXIS_FREQUENCIES
+    return ()
+
+
 TOPIC_TYPES = {
     SPIN_RATE_CMD: VECTOR3_STAMPED,
     SPIN_RATE_APPLIED: VECTOR3_STAMPED,
@@ -84,6 +116,7 @@ TOPIC_TYPES = {
     DIAGNOSTICS: DIAGNOSTIC_ARRAY,
     IMU_TEMPERATURE: TEMPERATURE,
     TEMPERATURE_INPUT: TEMPERATURE,
+    **dict.fromkeys(AXIS_FREQUENCIES, VECTOR3_STAMPED),
 }
 
 # gyro_sim's `input` parameter: what drives the rate, and the (relative) topic it reads.

@@ -75,10 +75,13 @@ def live_gyro(tmp_path_factory: pytest.TempPathFactory) -> Iterator[int]:
             p.stop()
 
 
-def _recorded_enough(rec: Proc, messages: int) -> Callable[[], bool]:
+def _recorded_enough(rec: Proc, messages: int, topics: int = 6) -> Callable[[], bool]:
+    """``topics`` have delivered and ``messages`` are written. A profile-driven gyro_sim and
+    rate_estimator give six of the default topics (no command), rate_estimate the last."""
+
     def pred() -> bool:
         prog = rec.progress()
-        return prog is not None and prog[2] >= 5 and prog[0] >= messages
+        return prog is not None and prog[2] >= topics and prog[0] >= messages
 
     return pred
 
@@ -111,7 +114,7 @@ def _check_replay_and_resimulation(bag: Path) -> None:
 def test_record_then_ctrl_c_gives_a_clean_bag(live_gyro: int, tmp_path: Path) -> None:
     bag = tmp_path / "rec"
     rec = Proc([_script("cberb"), "record", str(bag), "--json"], live_gyro, tmp_path / "r.log")
-    rec.wait_for(_recorded_enough(rec, 600), "5 topics and 600 messages recorded")
+    rec.wait_for(_recorded_enough(rec, 600), "6 topics and 600 messages recorded")
     code, out = rec.stop(signal.SIGINT)
     assert code == 0, rec.lines[-5:]
     result = json.loads(out)
@@ -140,7 +143,7 @@ def test_record_then_ctrl_c_gives_a_clean_bag(live_gyro: int, tmp_path: Path) ->
 def test_sigkill_then_bag_repair_recovers_what_was_flushed(live_gyro: int, tmp_path: Path) -> None:
     bag = tmp_path / "killed"
     rec = Proc([_script("cberb"), "record", str(bag)], live_gyro, tmp_path / "k.log")
-    rec.wait_for(_recorded_enough(rec, 500), "5 topics and 500 messages recorded")
+    rec.wait_for(_recorded_enough(rec, 500), "6 topics and 500 messages recorded")
     written, flushed, report = kill_recording_and_repair(rec, bag)
     assert flushed == written, "the recorder flushes before it reports"
     assert report["was_damaged"]
@@ -292,6 +295,8 @@ def test_recording_replays_with_its_operating_point_from_each_source(tmp_path: P
             return ParameterValue(type=2, integer_value=v)
         if isinstance(v, float):
             return ParameterValue(type=3, double_value=v)
+        if isinstance(v, tuple):
+            return ParameterValue(type=8, double_array_value=[float(x) for x in v])
         return ParameterValue(type=4, string_value=str(v))
 
     event = ParameterEvent(
@@ -327,7 +332,7 @@ def test_recording_replays_with_its_operating_point_from_each_source(tmp_path: P
             lambda: len(seen) >= 300 and (rec.progress() or (0, 0, 0))[2] >= 3,
         )
         assert len(seen) >= 300, f"rate_estimator published {len(seen)} estimates"
-        rec.wait_for(_recorded_enough(rec, 800), "5 topics and 800 messages recorded")
+        rec.wait_for(_recorded_enough(rec, 800, 5), "5 topics and 800 messages recorded")
         code, _ = rec.stop(signal.SIGINT)
         assert code == 0, rec.lines[-5:]
     finally:
@@ -354,3 +359,79 @@ def test_recording_replays_with_its_operating_point_from_each_source(tmp_path: P
         for topic in ("/rate_estimate", "/imu/data_raw"):
             assert agree[topic]["matched"] > 100, (expected, topic, agree[topic])
             assert agree[topic]["max_abs_diff_rad_s"] == 0.0, (expected, topic, agree[topic])
+
+
+def test_record_of_the_three_axis_unit_keeps_each_axis(tmp_path: Path) -> None:
+    """gyro_sim and rate_estimator with sensitive_axis xyz: `cberb record` takes the three
+    frequency topics (not missing /modal_frequencies), the configuration rebuilds the unit,
+    and re-running it from the seed gives every recorded pair of every axis bit for bit."""
+    from cberb_ros.bags.simulate import make_unit
+    from cberb_ros.interfaces import NS_PER_S, axis_frequencies_topic, period_ns
+
+    domain = _domain(3)
+    xyz = ["-p", "sensitive_axis:=xyz", "-p", "device_spread:=0.002"]
+    procs = [
+        Proc([_script("gyro_sim"), "--ros-args", *GYRO_ARGS, *xyz], domain, tmp_path / "g.log"),
+        Proc(
+            [_script("rate_estimator"), "--ros-args", "-p", "seed:=11", *xyz],
+            domain,
+            tmp_path / "e.log",
+        ),
+    ]
+    bag = tmp_path / "rec"
+    ctx, probe, ex = _probe(domain)
+    try:
+        # Record once rate_estimator publishes (it starts after gyro_sim and syncs with it).
+        got: list[Any] = []
+        probe.create_subscription(Imu, "/rate_estimate", got.append, 10)
+        deadline = time.monotonic() + DEADLINE_S
+        while not got and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.1)
+        assert got, "rate_estimator published nothing"
+        rec = Proc([_script("cberb"), "record", str(bag), "--json"], domain, tmp_path / "r.log")
+
+        # Every topic but the command: three frequencies, two Imu, temperature, applied rate,
+        # diagnostics (1 Hz, the last to come).
+        def every_topic() -> bool:
+            prog = rec.progress()
+            return prog is not None and prog[2] >= 8 and prog[0] >= 1500
+
+        rec.wait_for(every_topic, "8 topics and 1500 messages recorded")
+        code, out = rec.stop(signal.SIGINT)
+    finally:
+        ex.shutdown(timeout_sec=1.0)
+        probe.destroy_node()
+        ctx.try_shutdown()
+        for p in procs:
+            p.stop()
+    assert code == 0, rec.lines[-5:]
+    result = json.loads(out)
+    axes = [axis_frequencies_topic(a) for a in "xyz"]
+    assert set(result["messages"]) >= {*axes, "/imu/data_raw", "/rate_estimate"}
+    assert result["missing_topics"] == ["/spin_rate_cmd"]
+    with BagReader(bag) as reader:
+        config = GyroConfig.from_custom_data(reader.read_custom_data())
+        raw = reader.read_messages()
+    assert config.three_axes and config.device_spread == 0.002 and config.seed == 11
+    period = period_ns(config.publish_rate)
+    unit = make_unit(config)
+    recorded = {t: decode_vector3_stamped(raw[t].payloads) for t in axes}
+    first = recorded[axes[0]]
+    span = 40_000
+    rates = config.profile(np.arange(span) * period / NS_PER_S)
+    ms = unit.simulate(np.column_stack([rates, rates, rates]))
+    k0 = int(np.flatnonzero(ms[0].lower_hz == first.xyz[0, 0])[0])
+    t0 = int(first.stamp_ns[0]) - k0 * period
+    for m, t in zip(ms, axes, strict=True):
+        f = recorded[t]
+        k = (f.stamp_ns - t0) // period
+        np.testing.assert_array_equal(m.lower_hz[k], f.xyz[:, 0])
+        np.testing.assert_array_equal(m.whirl[k], f.xyz[:, 2])
+    # rate_estimator (same axes, seed, spread) published what gyro_sim did, per stamp.
+    own = decode_imu(raw["/imu/data_raw"].payloads)
+    est = decode_imu(raw["/rate_estimate"].payloads)
+    by_stamp = {int(s): i for i, s in enumerate(own.stamp_ns)}
+    both = [(by_stamp[int(s)], j) for j, s in enumerate(est.stamp_ns) if int(s) in by_stamp]
+    assert len(both) > 100
+    i, j = np.array(both).T
+    np.testing.assert_array_equal(own.angular_velocity_rad_s[i], est.angular_velocity_rad_s[j])
