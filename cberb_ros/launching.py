@@ -15,7 +15,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from .interfaces import DIAGNOSTICS, RATE_ESTIMATE, RECORDED_TOPICS
+from .interfaces import DIAGNOSTICS, RATE_ESTIMATE, RECORD_TOPICS
 
 RATE_ESTIMATE_RELATIVE = RATE_ESTIMATE.lstrip("/")
 
@@ -154,7 +154,7 @@ def node_parameters(
 def record_topics(
     namespace: str,
     remaps: Iterable[tuple[str, str]] = (),
-    topics: Sequence[str] = RECORDED_TOPICS,
+    topics: Sequence[str] = RECORD_TOPICS,
 ) -> list[str]:
     """``cberb record``'s default topics as the launched nodes publish them.
 

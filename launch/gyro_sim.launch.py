@@ -53,7 +53,8 @@ ARGUMENTS = [
     DeclareLaunchArgument(
         "sensitive_axis",
         default_value="",
-        description="axis the gyro measures, on both nodes; empty: params_file's value, else x",
+        description="axis the gyro measures (xyz: one gyro on each body axis), on both nodes; "
+        "empty: params_file's value, else x",
         choices=["", *setting("sensitive_axis").choices],
     ),
     DeclareLaunchArgument(

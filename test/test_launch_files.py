@@ -17,7 +17,7 @@ import pytest
 
 from cberb_ros import launching
 from cberb_ros.cli import build_parser
-from cberb_ros.interfaces import RECORDED_TOPICS
+from cberb_ros.interfaces import RECORD_TOPICS
 from cberb_ros.launching import LaunchArgumentError
 from cberb_ros.sensor.settings import setting
 
@@ -173,7 +173,7 @@ def test_node_parameters_set_use_sim_time_always_and_the_rest_when_given() -> No
 
 def test_record_topics_follow_namespace_and_remap() -> None:
     root = launching.record_topics("/")
-    assert root == list(RECORDED_TOPICS)
+    assert root == list(RECORD_TOPICS)
     moved = launching.record_topics("/robot1", [("imu/data_raw", "/imu/data")])
     expected = [
         "/diagnostics"
@@ -181,7 +181,7 @@ def test_record_topics_follow_namespace_and_remap() -> None:
         else "/imu/data"
         if t == "/imu/data_raw"
         else "/robot1" + t
-        for t in RECORDED_TOPICS
+        for t in RECORD_TOPICS
     ]
     assert moved == expected
     relative = launching.record_topics("/robot1", [("imu/data_raw", "imu/data")])
