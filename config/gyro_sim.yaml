@@ -5,19 +5,24 @@
 #     --params-file $(ros2 pkg prefix cberb_ros)/share/cberb_ros/config/gyro_sim.yaml \
 #     -r truth/imu:=/imu -r imu/data_raw:=/imu/gyro
 #
-# One gyro_sim measures one axis, `sensitive_axis` (x, y or z of the REP 103 body frame);
-# run one per axis (each in its own namespace) for a three-axis gyro. Every parameter:
+# A three-axis unit: one CBERB gyro per body axis (REP 103), each with its own device and
+# random stream; imu/data_raw carries the three rates. `sensitive_axis: x`, `y` or `z`
+# measures one axis instead. The truth's linear acceleration (gravity included) deflects
+# each device; the mode-matching loop (mode_match_tracking) holds each gyro's match under it,
+# as a product's tuning loop does (without it, gravity across a drive axis reopens the split
+# and reads about 1.7 rad/s at rest: `cberb budget`, g_dead_band). Every parameter:
 # README.md "Parameters", docs/nodes.md.
 /**/gyro_sim:
   ros__parameters:
     use_sim_time: true      # the sample grid runs on the simulator's /clock
     input: imu              # truth/imu (sensor_msgs/Imu): angular velocity, linear acceleration
     truth_timeout_s: 0.5    # diagnostics WARN after this much silence (node clock); output held
-    sensitive_axis: z       # the yaw rate of a ground robot
+    sensitive_axis: xyz     # three gyros, one per body axis
     frame_id: imu_link      # frame_id of imu/data_raw, imu/temperature, spin_rate_applied
     publish_rate: 200.0     # Hz, samples on the node clock
     seed: 0                 # same seed, same noise
     noise: true             # tracker noise, lag, drift, bias-reference noise (false: ideal)
     mode_match: true        # drive bias chosen to match the modes at vdc_sense
+    mode_match_tracking: true   # a loop retunes each drive bias to hold the match (gravity, temperature)
     vdc_sense: 5.0          # V
     temperature_k: 300.0    # K

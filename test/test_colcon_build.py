@@ -234,7 +234,7 @@ def test_installed_params_file_starts_the_installed_gyro_sim(workspace: Workspac
                 Parameter.from_parameter_msg(ParameterMsg(name=n, value=v)).value
                 for n, v in zip(names, got, strict=True)
             ]
-            assert values == [True, "imu", "z", 0.5, 200.0]
+            assert values == [True, "imu", "xyz", 0.5, 200.0]
             imu: list[Imu] = []
             probe.node.create_subscription(Imu, "/robot/imu/data_raw", imu.append, 100)
             clock = probe.node.create_publisher(Clock, "/clock", 10)
@@ -310,7 +310,7 @@ def test_launch_parameters_over_the_params_file_on_the_installed_nodes(
         with ru.Probe(domain) as probe:
             names = ["use_sim_time", "input", "sensitive_axis"]
             # The launch file's value over the file's; the file's where the launch sets none.
-            assert values(probe, "gyro_sim", names) == [False, "imu", "z"]
+            assert values(probe, "gyro_sim", names) == [False, "imu", "xyz"]
             # rate_estimator takes the same file (no section of its own in it) and the same
             # clock; it follows the gyro_sim of its namespace (simulator_node is relative).
             assert values(probe, "rate_estimator", ["use_sim_time", "simulator_node"]) == [
