@@ -19,6 +19,7 @@ __all__ = [
     "GYRO_TOPICS",
     "HARDWARE_ID",
     "IMU",
+    "IMU_DATA",
     "IMU_DATA_RAW",
     "IMU_TEMPERATURE",
     "MODAL_FREQUENCIES",
@@ -29,6 +30,7 @@ __all__ = [
     "TEMPERATURE",
     "TEMPERATURE_INPUT",
     "TOPIC_TYPES",
+    "TRUTH_IMU_TOPIC",
     "UNMEASURED_VARIANCE",
     "VECTOR3_STAMPED",
     "ZERO_CELSIUS_K",
@@ -62,6 +64,9 @@ DIAGNOSTICS = "/diagnostics"
 IMU_TEMPERATURE = "/imu/temperature"  # gyro_sim's on-chip sensor, every sample
 TEMPERATURE_INPUT = "/temperature"  # the device temperature gyro_sim takes as input
 # The topics replay needs; RECORDED_TOPICS adds what a bag carries beyond them.
+# The robot-stack demo: the ideal IMU a simulator publishes, and an attitude filter's output.
+TRUTH_IMU_TOPIC = "/truth/imu"
+IMU_DATA = "/imu/data"
 GYRO_TOPICS = (SPIN_RATE_CMD, MODAL_FREQUENCIES, IMU_DATA_RAW, RATE_ESTIMATE, DIAGNOSTICS)
 RECORDED_TOPICS = (*GYRO_TOPICS, IMU_TEMPERATURE)
 TOPIC_TYPES = {
@@ -72,6 +77,8 @@ TOPIC_TYPES = {
     DIAGNOSTICS: DIAGNOSTIC_ARRAY,
     IMU_TEMPERATURE: TEMPERATURE,
     TEMPERATURE_INPUT: TEMPERATURE,
+    TRUTH_IMU_TOPIC: IMU,
+    IMU_DATA: IMU,
 }
 
 # --- diagnostics ------------------------------------------------------------------------------

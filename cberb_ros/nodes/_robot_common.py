@@ -1,0 +1,95 @@
+"""What the robot-stack nodes share: declared, validated parameters and Imu conversions."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+import numpy as np
+from geometry_msgs.msg import Quaternion, Vector3
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import Imu
+
+from ..interfaces import NS_PER_S
+from ..model.errors import CberbError
+from ..sensor.settings import Setting
+from ._parameters import coerce, descriptor
+from .errors import StartupError
+
+__all__ = [
+    "SettingsNode",
+    "quaternion_of",
+    "set_quaternion",
+    "set_vector",
+    "stamp_ns_of",
+    "unmeasured",
+    "vector_of",
+]
+
+
+class SettingsNode(Node):
+    """A node that declares its settings with descriptors and validates them before set.
+
+    The on-set callback is registered before any parameter is declared, so start-up
+    overrides are checked too; a refused start-up value raises StartupError with the reason.
+    """
+
+    def __init__(self, node_name: str, settings: Iterable[Setting], **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        self._specs = {s.name: s for s in settings}
+        self._config: dict[str, Any] = {s.name: s.default for s in self._specs.values()}
+        self._refusal = ""
+        self.add_on_set_parameters_callback(self._on_set)
+        for spec in self._specs.values():
+            try:
+                self.declare_parameter(spec.name, spec.default, descriptor(spec))
+            except InvalidParameterValueException:
+                raise StartupError(self._refusal) from None
+            except InvalidParameterTypeException as exc:
+                raise StartupError(f"{spec.name}: {' '.join(str(exc).split())}") from None
+
+    @property
+    def config(self) -> Mapping[str, Any]:
+        return self._config
+
+    def _on_set(self, params: list[Parameter[Any]]) -> SetParametersResult:
+        ours = [p for p in params if p.name in self._specs]
+        try:
+            values = {p.name: coerce(self._specs[p.name], p) for p in ours}
+        except (CberbError, ValueError) as exc:
+            self._refusal = " ".join(str(exc).split())
+            return SetParametersResult(successful=False, reason=self._refusal)
+        self._config.update(values)
+        return SetParametersResult(successful=True)
+
+
+def stamp_ns_of(msg: Any) -> int:
+    return int(msg.header.stamp.sec) * NS_PER_S + int(msg.header.stamp.nanosec)
+
+
+def vector_of(v: Vector3) -> np.ndarray:
+    return np.array([v.x, v.y, v.z], dtype=float)
+
+
+def quaternion_of(q: Quaternion) -> np.ndarray:
+    """A geometry_msgs Quaternion as [w, x, y, z]."""
+    return np.array([q.w, q.x, q.y, q.z], dtype=float)
+
+
+def set_vector(v: Vector3, values: Any) -> None:
+    v.x, v.y, v.z = (float(values[0]), float(values[1]), float(values[2]))
+
+
+def set_quaternion(q: Quaternion, wxyz: Any) -> None:
+    q.w, q.x, q.y, q.z = (float(wxyz[0]), float(wxyz[1]), float(wxyz[2]), float(wxyz[3]))
+
+
+def unmeasured(msg: Imu, *, orientation: bool, acceleration: bool) -> None:
+    """REP 145: element 0 of a covariance at -1 marks that field as not provided."""
+    if orientation:
+        msg.orientation_covariance[0] = -1.0
+    if acceleration:
+        msg.linear_acceleration_covariance[0] = -1.0

@@ -1,0 +1,263 @@
+"""`cberb ahrs`'s live part: the robot-stack chains as real nodes exchanging real messages.
+
+One process, one private context, one executor: ``truth_imu`` publishes ``/truth/imu``; each
+chain is a gyro node and an ``ahrs_filter`` in the chain's namespace, the gyro reading
+``/truth/imu`` and publishing ``<ns>/imu/data_raw``, the filter reading both and publishing
+``<ns>/imu/data``:
+
+* ``cberb``: gyro_sim, three-axis (``sensitive_axis: xyz``), driven by the truth
+  (``input: imu``);
+* ``gaussian``: gaussian_imu, gz-sensors' Gaussian gyro with the CBERB gyro's white noise.
+
+A recorder node takes ``/truth/imu`` and every ``<ns>/imu/data``. The truth holds its static
+start until every subscriber of ``/truth/imu`` is matched, then runs its script once.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..interfaces import NS_PER_S, TRUTH_IMU_TOPIC
+from ..model.errors import CberbError, ParameterError
+from ..robot.baseline import cberb_arw_rad_s_per_sqrt_hz
+from ..robot.comparison import ChainRecord, Comparison, compare
+from ..robot.gaussian_imu import GaussianGyroNoise
+from ..sensor.settings import defaults as gyro_defaults
+from ..sensor.settings import setting
+
+__all__ = ["CHAINS", "ChainOptions", "RunError", "cberb_chain_support", "run_chains"]
+
+CHAINS = ("cberb", "gaussian")
+_LABELS = {"cberb": "CBERB gyro_sim (xyz)", "gaussian": "Gaussian IMU (gz-sensors)"}
+_SPIN_S = 0.02
+
+
+class RunError(CberbError, RuntimeError):
+    """The chains could not run (no ROS, no messages before the deadline)."""
+
+
+def cberb_chain_support() -> str:
+    """Why gyro_sim cannot be the CBERB chain's gyro (input: imu, three axes); "" if it can."""
+    try:
+        source = setting("input")
+    except ParameterError:
+        return "gyro_sim has no `input` setting (needs input: imu)"
+    if "imu" not in source.choices:
+        return f"gyro_sim's `input` allows {', '.join(source.choices)}; the chain needs imu"
+    if "xyz" not in setting("sensitive_axis").choices:
+        return "gyro_sim's `sensitive_axis` has no xyz (three gyros)"
+    return ""
+
+
+@dataclass(frozen=True)
+class ChainOptions:
+    """What `cberb ahrs` runs.
+
+    Attributes:
+        duration_s: length of the truth's script, s.
+        rate_hz: truth_imu's and gyro_sim's rate, Hz.
+        gain: the filters' accelerometer gain, 1/s.
+        chains: the chains to run, of ``CHAINS``.
+        seed: seed of both gyros' noise.
+        gaussian: the Gaussian gyro's noise (None: the CBERB gyro's white noise at
+            ``rate_hz`` with gz-sensors' ADIS16448 bias terms).
+        gyro_sim: gyro_sim parameter overrides (its defaults otherwise).
+        startup_timeout_s: deadline for every chain's first estimate, s.
+    """
+
+    duration_s: float = 60.0
+    rate_hz: float = 200.0
+    gain: float = 0.5
+    chains: tuple[str, ...] = CHAINS
+    seed: int = 0
+    gaussian: GaussianGyroNoise | None = None
+    gyro_sim: Mapping[str, Any] = field(default_factory=dict)
+    startup_timeout_s: float = 30.0
+
+
+def run_chains(
+    options: ChainOptions, *, progress: Callable[[str], None] | None = None
+) -> Comparison:
+    """Run the chains for the script's length; their errors against the truth."""
+    try:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from rclpy.parameter import Parameter
+        from rclpy.qos import qos_profile_sensor_data
+        from rclpy.signals import SignalHandlerOptions
+        from sensor_msgs.msg import Imu
+
+        from ._ahrs_filter_node import AhrsFilterNode
+        from ._gaussian_imu_node import GaussianImuNode
+        from ._gyro_sim_node import GyroSimNode
+        from ._robot_common import quaternion_of, stamp_ns_of
+        from ._truth_imu_node import TruthImuNode
+    except ImportError as exc:
+        raise RunError(f"`cberb ahrs` needs rclpy ({exc}); run `make setup` first") from None
+    from ..robot.baseline import matched_gaussian_noise
+
+    say = progress or (lambda _text: None)
+    gyro_values = {**gyro_defaults(), **dict(options.gyro_sim)}
+    arw = cberb_arw_rad_s_per_sqrt_hz(gyro_values)
+    gaussian = options.gaussian or matched_gaussian_noise(options.rate_hz, gyro_values)
+    records: dict[str, ChainRecord] = {}
+    for name in options.chains:
+        records[name] = ChainRecord(name, _LABELS[name], arw_rad_s_per_sqrt_hz=arw)
+    reason = cberb_chain_support()
+    if "cberb" in records and reason:
+        records["cberb"].available = False
+        records["cberb"].reason = reason
+
+    context = Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    nodes: list[Any] = []
+    executor = SingleThreadedExecutor(context=context)
+
+    def add(node: Any) -> Any:
+        nodes.append(node)
+        executor.add_node(node)
+        return node
+
+    def kwargs(namespace: str, params: Mapping[str, Any]) -> dict[str, Any]:
+        return {
+            "context": context,
+            "namespace": namespace,
+            "parameter_overrides": [Parameter(k, value=v) for k, v in params.items()],
+            "cli_args": ["--ros-args", "-r", f"truth/imu:={TRUTH_IMU_TOPIC}"],
+        }
+
+    live = [n for n in options.chains if records[n].available]
+    try:
+        truth = add(
+            TruthImuNode(
+                **kwargs(
+                    "/",
+                    {
+                        "publish_rate": options.rate_hz,
+                        "trajectory_duration": options.duration_s,
+                        "start_subscribers": 1 + 2 * len(live),
+                    },
+                )
+            )
+        )
+        gaussian_node = None
+        filters = {}
+        for name in live:
+            ns = f"/{name}"
+            if name == "gaussian":
+                gaussian_node = add(
+                    GaussianImuNode(
+                        **kwargs(
+                            ns,
+                            {
+                                "stddev": gaussian.stddev_rad_s,
+                                "bias_mean": gaussian.bias_mean_rad_s,
+                                "bias_stddev": gaussian.bias_stddev_rad_s,
+                                "dynamic_bias_stddev": (
+                                    gaussian.dynamic_bias_stddev_rad_s_per_sqrt_s
+                                ),
+                                "dynamic_bias_correlation_time": (
+                                    gaussian.dynamic_bias_correlation_time_s
+                                ),
+                                "seed": options.seed,
+                            },
+                        )
+                    )
+                )
+                records[name].bias_rad_s = gaussian_node.gyro.turn_on_bias_rad_s
+                records[name].gyro = {
+                    "stddev_rad_s": gaussian.stddev_rad_s,
+                    "bias_mean_rad_s": gaussian.bias_mean_rad_s,
+                    "bias_stddev_rad_s": gaussian.bias_stddev_rad_s,
+                    "dynamic_bias_stddev_rad_s_per_sqrt_s": (
+                        gaussian.dynamic_bias_stddev_rad_s_per_sqrt_s
+                    ),
+                    "dynamic_bias_correlation_time_s": gaussian.dynamic_bias_correlation_time_s,
+                    "turn_on_bias_rad_s": [float(b) for b in gaussian_node.gyro.turn_on_bias_rad_s],
+                    "arw_rad_s_per_sqrt_hz": gaussian.stddev_rad_s / np.sqrt(options.rate_hz),
+                }
+            else:
+                params = {
+                    **dict(options.gyro_sim),
+                    "input": "imu",
+                    "sensitive_axis": "xyz",
+                    "publish_rate": options.rate_hz,
+                    "seed": options.seed,
+                }
+                add(GyroSimNode(**kwargs(ns, params)))
+                records[name].gyro = {"arw_rad_s_per_sqrt_hz": arw, "settings": params}
+            filters[name] = add(AhrsFilterNode(**kwargs(ns, {"gain": options.gain})))
+        recorder = add(Node("cberb_ahrs_recorder", context=context))
+        truth_stamps: list[int] = []
+        truth_q: list[np.ndarray] = []
+
+        def on_truth(msg: Imu) -> None:
+            truth_stamps.append(stamp_ns_of(msg))
+            truth_q.append(quaternion_of(msg.orientation))
+
+        recorder.create_subscription(Imu, TRUTH_IMU_TOPIC, on_truth, qos_profile_sensor_data)
+        for name in live:
+            rec = records[name]
+
+            def on_estimate(msg: Imu, rec: ChainRecord = rec) -> None:
+                rec.stamp_ns.append(stamp_ns_of(msg))
+                rec.orientation.append(quaternion_of(msg.orientation))
+
+            recorder.create_subscription(
+                Imu, f"/{name}/imu/data", on_estimate, qos_profile_sensor_data
+            )
+
+        def spin_until(done: Callable[[], bool], timeout_s: float) -> bool:
+            deadline = time.monotonic() + timeout_s
+            while time.monotonic() < deadline and context.ok():
+                if done():
+                    return True
+                executor.spin_once(timeout_sec=_SPIN_S)
+            return done()
+
+        say(f"waiting for {len(live)} chain(s) to connect")
+        if not spin_until(lambda: truth.motion_start_ns is not None, options.startup_timeout_s):
+            raise RunError(
+                f"the chains did not connect to {TRUTH_IMU_TOPIC} within "
+                f"{options.startup_timeout_s:g} s"
+            )
+        say(f"running the {options.duration_s:g} s trajectory")
+        start = truth.motion_start_ns
+        end_ns = start + round(options.duration_s * NS_PER_S)
+        ok = spin_until(
+            lambda: (
+                all(records[n].stamp_ns and records[n].stamp_ns[-1] >= end_ns for n in live)
+                and bool(truth_stamps)
+                and truth_stamps[-1] >= end_ns
+            ),
+            options.duration_s + options.startup_timeout_s,
+        )
+        for name in live:
+            records[name].counts = dict(filters[name].counts)
+            if not records[name].stamp_ns:
+                records[name].available = False
+                records[name].reason = "its filter published nothing"
+        if not ok and not any(records[n].stamp_ns for n in live):
+            raise RunError("no attitude estimate arrived before the deadline")
+        motion_start = int(start)
+    finally:
+        for node in nodes:
+            executor.remove_node(node)
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    return compare(
+        truth.trajectory,
+        truth_stamps,
+        truth_q,
+        list(records.values()),
+        motion_start_ns=motion_start,
+        rate_hz=options.rate_hz,
+        gain=options.gain,
+    )

@@ -1,0 +1,46 @@
+"""The Gaussian baseline matched to a CBERB gyroscope: the same white-noise density.
+
+The CBERB gyro's angle random walk N comes from its noise budget at its settings
+(``cberb_ros.sensor.budget``, the sources' white terms in quadrature); the gz-sensors
+Gaussian gyro gets ``stddev = N sqrt(fs)`` per sample at the sample rate fs, so both
+integrate to the same angle random walk. The bias terms are the baseline's own (by default
+gz-sensors' ADIS16448 example, ``ADIS16448_BIAS``): the CBERB gyro has its bias sources in
+the budget too, and the comparison shows what each gyro's errors do to the attitude.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from typing import Any
+
+from ..sensor.budget import budget
+from ..sensor.settings import defaults, noise_from, operating_point_from, temperature_from
+from ..sensor.settings import thermal_from as _thermal_from
+from .gaussian_imu import ADIS16448_BIAS, GaussianGyroNoise, stddev_for_arw
+
+__all__ = ["cberb_arw_rad_s_per_sqrt_hz", "matched_gaussian_noise"]
+
+
+def cberb_arw_rad_s_per_sqrt_hz(values: Mapping[str, Any] | None = None) -> float:
+    """The CBERB gyro's angle random walk at these gyro_sim settings (defaults: None)."""
+    v = dict(defaults())
+    v.update(values or {})
+    b = budget(
+        operating_point_from(v),
+        noise_from(v),
+        thermal=_thermal_from(v),
+        temperature=temperature_from(v),
+    )
+    return b.arw_rad_s_per_sqrt_hz
+
+
+def matched_gaussian_noise(
+    sample_rate_hz: float,
+    values: Mapping[str, Any] | None = None,
+    *,
+    bias: GaussianGyroNoise = ADIS16448_BIAS,
+) -> GaussianGyroNoise:
+    """``bias``'s bias terms with the white noise of the CBERB gyro at ``values``."""
+    stddev = stddev_for_arw(cberb_arw_rad_s_per_sqrt_hz(values), sample_rate_hz)
+    return dataclasses.replace(bias, stddev_rad_s=stddev)
