@@ -16,7 +16,7 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from . import __version__, budget_cli, demo, transient_cli
+from . import __version__, ahrs_cli, budget_cli, demo, transient_cli
 from .argtypes import finite_float, mode_count, voltage, whirl_value
 from .bags import commands as bag_commands
 from .model import (
@@ -241,6 +241,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("reproduce", parents=[common], help="reproduction table against the paper")
     p.set_defaults(handler=cmd_reproduce)
 
+    ahrs_cli.register(sub, common)
     budget_cli.register(sub, common)
     bag_commands.register(sub, common)
     demo.register(sub, common)

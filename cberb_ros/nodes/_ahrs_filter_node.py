@@ -56,7 +56,11 @@ class AhrsFilterNode(SettingsNode):
         self._filter: AttitudeFilter | None = None
         self._first: tuple[int, np.ndarray | None] | None = None
         self._last_ns: int | None = None
-        self.counts = {"published": 0, "dropped": 0, "unpaired": 0, "out_of_order": 0}
+        self._nominal_ns = 0
+        # dropped: not finite; unpaired: no truth accelerometer within the tolerance; gaps: a
+        # time step over 1.5 the first one (samples lost on the way); out_of_order: stamps
+        # not after the previous one.
+        self.counts = {"published": 0, "dropped": 0, "unpaired": 0, "gaps": 0, "out_of_order": 0}
         self._out = Imu()
         self._pub = self.create_publisher(Imu, "imu/data", SENSOR_QOS)
         self._sub_truth = self.create_subscription(
@@ -105,6 +109,7 @@ class AhrsFilterNode(SettingsNode):
                 self._last_ns = stamp
                 return
             first_ns, q0 = self._first
+            self._nominal_ns = stamp - first_ns
             try:
                 self._filter = AttitudeFilter(NS_PER_S / (stamp - first_ns), gain=self._gain)
                 if self._align and q0 is not None:
@@ -118,6 +123,8 @@ class AhrsFilterNode(SettingsNode):
         else:
             accel = truth[0]
         assert self._last_ns is not None
+        if 2 * (stamp - self._last_ns) > 3 * self._nominal_ns:
+            self.counts["gaps"] += 1
         dt = (stamp - self._last_ns) / NS_PER_S
         self._last_ns = stamp
         q = self._filter.update(gyro, accel, dt)

@@ -7,7 +7,9 @@ chain is a gyro node and an ``ahrs_filter`` in the chain's namespace, the gyro r
 
 * ``cberb``: gyro_sim, three-axis (``sensitive_axis: xyz``), driven by the truth
   (``input: imu``);
-* ``gaussian``: gaussian_imu, gz-sensors' Gaussian gyro with the CBERB gyro's white noise.
+* ``gaussian``: gaussian_imu, gz-sensors' Gaussian gyro with the CBERB gyro's white noise;
+* ``ideal``: gaussian_imu with no noise at all (the truth's own rate, on the same path):
+  the filter's own error floor (its first-order integration).
 
 A recorder node takes ``/truth/imu`` and every ``<ns>/imu/data``. The truth holds its static
 start until every subscriber of ``/truth/imu`` is matched, then runs its script once.
@@ -32,8 +34,12 @@ from ..sensor.settings import setting
 
 __all__ = ["CHAINS", "ChainOptions", "RunError", "cberb_chain_support", "run_chains"]
 
-CHAINS = ("cberb", "gaussian")
-_LABELS = {"cberb": "CBERB gyro_sim (xyz)", "gaussian": "Gaussian IMU (gz-sensors)"}
+CHAINS = ("cberb", "gaussian", "ideal")
+_LABELS = {
+    "cberb": "CBERB gyro_sim (xyz)",
+    "gaussian": "Gaussian IMU (gz-sensors)",
+    "ideal": "ideal gyro (truth)",
+}
 _SPIN_S = 0.02
 
 
@@ -125,12 +131,13 @@ def run_chains(
         executor.add_node(node)
         return node
 
-    def kwargs(namespace: str, params: Mapping[str, Any]) -> dict[str, Any]:
+    def kwargs(namespace: str, params: Mapping[str, Any], *remaps: str) -> dict[str, Any]:
+        rules = [f"truth/imu:={TRUTH_IMU_TOPIC}", *remaps]
         return {
             "context": context,
             "namespace": namespace,
             "parameter_overrides": [Parameter(k, value=v) for k, v in params.items()],
-            "cli_args": ["--ros-args", "-r", f"truth/imu:={TRUTH_IMU_TOPIC}"],
+            "cli_args": ["--ros-args", *(a for r in rules for a in ("-r", r))],
         }
 
     live = [n for n in options.chains if records[n].available]
@@ -151,20 +158,19 @@ def run_chains(
         filters = {}
         for name in live:
             ns = f"/{name}"
-            if name == "gaussian":
+            if name in ("gaussian", "ideal"):
+                noise = gaussian if name == "gaussian" else GaussianGyroNoise()
                 gaussian_node = add(
                     GaussianImuNode(
                         **kwargs(
                             ns,
                             {
-                                "stddev": gaussian.stddev_rad_s,
-                                "bias_mean": gaussian.bias_mean_rad_s,
-                                "bias_stddev": gaussian.bias_stddev_rad_s,
-                                "dynamic_bias_stddev": (
-                                    gaussian.dynamic_bias_stddev_rad_s_per_sqrt_s
-                                ),
+                                "stddev": noise.stddev_rad_s,
+                                "bias_mean": noise.bias_mean_rad_s,
+                                "bias_stddev": noise.bias_stddev_rad_s,
+                                "dynamic_bias_stddev": (noise.dynamic_bias_stddev_rad_s_per_sqrt_s),
                                 "dynamic_bias_correlation_time": (
-                                    gaussian.dynamic_bias_correlation_time_s
+                                    noise.dynamic_bias_correlation_time_s
                                 ),
                                 "seed": options.seed,
                             },
@@ -172,16 +178,17 @@ def run_chains(
                     )
                 )
                 records[name].bias_rad_s = gaussian_node.gyro.turn_on_bias_rad_s
+                records[name].arw_rad_s_per_sqrt_hz = noise.stddev_rad_s / np.sqrt(options.rate_hz)
                 records[name].gyro = {
-                    "stddev_rad_s": gaussian.stddev_rad_s,
-                    "bias_mean_rad_s": gaussian.bias_mean_rad_s,
-                    "bias_stddev_rad_s": gaussian.bias_stddev_rad_s,
+                    "stddev_rad_s": noise.stddev_rad_s,
+                    "bias_mean_rad_s": noise.bias_mean_rad_s,
+                    "bias_stddev_rad_s": noise.bias_stddev_rad_s,
                     "dynamic_bias_stddev_rad_s_per_sqrt_s": (
-                        gaussian.dynamic_bias_stddev_rad_s_per_sqrt_s
+                        noise.dynamic_bias_stddev_rad_s_per_sqrt_s
                     ),
-                    "dynamic_bias_correlation_time_s": gaussian.dynamic_bias_correlation_time_s,
+                    "dynamic_bias_correlation_time_s": noise.dynamic_bias_correlation_time_s,
                     "turn_on_bias_rad_s": [float(b) for b in gaussian_node.gyro.turn_on_bias_rad_s],
-                    "arw_rad_s_per_sqrt_hz": gaussian.stddev_rad_s / np.sqrt(options.rate_hz),
+                    "arw_rad_s_per_sqrt_hz": records[name].arw_rad_s_per_sqrt_hz,
                 }
             else:
                 params = {

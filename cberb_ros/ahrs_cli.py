@@ -1,0 +1,201 @@
+"""``cberb ahrs``: the robot-stack consumer, run live; heading and attitude errors side by side.
+
+A truth node (the ideal IMU of a scripted trajectory) feeds each chain's gyro (the CBERB
+gyro_sim, three axes, and a gz-sensors Gaussian IMU of the same white noise); the Fusion
+AHRS consumes each gyro's ``imu/data_raw`` with SensorDataQoS and the truth's
+accelerometer. The errors against the truth are summed up per chain, beside what each
+gyro's noise predicts (``cberb_ros.robot.comparison``). The nodes run in this process
+(``cberb_ros.nodes.robot_chain``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from typing import Any
+
+from .argtypes import positive_float
+from .model.errors import ParameterError
+from .robot.baseline import matched_gaussian_noise
+from .robot.gaussian_imu import GaussianGyroNoise
+from .robot.settings import GAUSSIAN_IMU, gaussian_noise_from, robot_for_node
+from .sensor.settings import parse_assignments
+
+__all__ = ["cmd_ahrs", "register"]
+
+_GAUSSIAN_NAMES = (
+    "stddev",
+    "bias_mean",
+    "bias_stddev",
+    "dynamic_bias_stddev",
+    "dynamic_bias_correlation_time",
+)
+
+
+def _gaussian(items: list[str], rate_hz: float, values: dict[str, Any]) -> GaussianGyroNoise:
+    """The Gaussian gyro: the matched default with ``--gaussian NAME=VALUE`` overrides."""
+    base = matched_gaussian_noise(rate_hz, values)
+    if not items:
+        return base
+    specs = {s.name: s for s in robot_for_node(GAUSSIAN_IMU) if s.name in _GAUSSIAN_NAMES}
+    current: dict[str, Any] = {
+        "stddev": base.stddev_rad_s,
+        "bias_mean": base.bias_mean_rad_s,
+        "bias_stddev": base.bias_stddev_rad_s,
+        "dynamic_bias_stddev": base.dynamic_bias_stddev_rad_s_per_sqrt_s,
+        "dynamic_bias_correlation_time": base.dynamic_bias_correlation_time_s,
+    }
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or name not in specs:
+            raise ParameterError(
+                f"--gaussian {item!r}; allowed: NAME=VALUE with NAME one of {', '.join(specs)}"
+            )
+        try:
+            value = float(text)
+        except ValueError:
+            raise ParameterError(f"--gaussian {item!r}: {text!r} is not a number") from None
+        current[name] = specs[name].check(value)
+    return gaussian_noise_from(current)
+
+
+def _chains(text: str) -> tuple[str, ...]:
+    from .nodes.robot_chain import CHAINS
+
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    bad = [n for n in names if n not in CHAINS]
+    if not names or bad:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}; allowed: a comma-separated list of {', '.join(CHAINS)}"
+        )
+    return names
+
+
+def _deg(rad: float) -> str:
+    return f"{math.degrees(rad):.4g}"
+
+
+def cmd_ahrs(args: argparse.Namespace) -> dict[str, Any]:
+    """Run the chains live and compare their attitude errors."""
+    from .nodes.robot_chain import ChainOptions, run_chains
+
+    values = parse_assignments(args.set)
+    options = ChainOptions(
+        duration_s=args.duration_s,
+        rate_hz=args.rate_hz,
+        gain=args.gain,
+        chains=args.chains,
+        seed=args.seed,
+        gaussian=_gaussian(args.gaussian, args.rate_hz, values),
+        gyro_sim=values,
+    )
+    quiet = args.json or args.quiet
+    comparison = run_chains(
+        options, progress=None if quiet else lambda text: print(text, file=sys.stderr)
+    )
+    out = comparison.as_dict()
+    if args.plot:
+        from .ahrs_plot import plot_comparison
+
+        out["plot"] = str(plot_comparison(comparison, args.plot))
+    if args.json:
+        return out
+    names = list(comparison.results)
+    print(
+        f"{args.duration_s:g} s trajectory at {args.rate_hz:g} Hz, Fusion AHRS gain {args.gain:g}"
+    )
+    head = ["metric (deg)", *(comparison.results[n].label for n in names)]
+    rows = [head]
+    for key in (
+        "heading_rms_rad",
+        "heading_final_rad",
+        "heading_max_abs_rad",
+        "tilt_rms_rad",
+        "tilt_final_rad",
+        "tilt_max_rad",
+        "attitude_rms_rad",
+        "attitude_final_rad",
+    ):
+        rows.append(
+            [
+                key.removesuffix("_rad"),
+                *(_deg(getattr(comparison.results[n].summary, key)) for n in names),
+            ]
+        )
+    keys = sorted({k for n in names for k in comparison.results[n].predicted})
+    for key in keys:
+        rows.append(
+            [
+                f"predicted {key.removesuffix('_rad')}",
+                *(
+                    _deg(comparison.results[n].predicted[key])
+                    if key in comparison.results[n].predicted
+                    else "-"
+                    for n in names
+                ),
+            ]
+        )
+    widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
+    for r in rows:
+        print("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)))
+    for name, rec in comparison.missing.items():
+        print(f"{name}: not run ({rec.reason})")
+    if args.plot:
+        print(f"plot: {out['plot']}")
+    return {}
+
+
+def register(sub: Any, common: argparse.ArgumentParser) -> None:
+    """Add ``ahrs`` to the ``cberb`` parser."""
+    p = sub.add_parser(
+        "ahrs",
+        parents=[common],
+        help="robot-stack consumer: an AHRS fed by gyro_sim and by a Gaussian IMU, live",
+        description=(
+            "Run truth_imu -> gyro_sim (three axes) -> ahrs_filter and truth_imu -> "
+            "gaussian_imu -> ahrs_filter as real nodes in this process, then report each "
+            "chain's heading, tilt and attitude error against the truth. --set takes gyro_sim "
+            "settings (see docs/nodes.md)."
+        ),
+    )
+    p.add_argument(
+        "--duration-s",
+        type=positive_float,
+        default=60.0,
+        metavar="S",
+        help="length of the trajectory, s (60)",
+    )
+    p.add_argument(
+        "--rate-hz",
+        type=positive_float,
+        default=200.0,
+        metavar="HZ",
+        help="truth and gyro rate, Hz (200)",
+    )
+    p.add_argument(
+        "--gain",
+        type=positive_float,
+        default=0.5,
+        metavar="K",
+        help="the AHRS's accelerometer gain, 1/s (0.5, Fusion's default)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of both gyros' noise (0)")
+    p.add_argument(
+        "--chains",
+        type=_chains,
+        default=("cberb", "gaussian", "ideal"),
+        metavar="LIST",
+        help="chains to run, of cberb,gaussian,ideal (all three)",
+    )
+    p.add_argument(
+        "--gaussian",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="Gaussian IMU override: stddev, bias_mean, bias_stddev, "
+        "dynamic_bias_stddev, dynamic_bias_correlation_time (SI)",
+    )
+    p.add_argument("--plot", metavar="FILE.png", help="write the errors against time")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(handler=cmd_ahrs)
