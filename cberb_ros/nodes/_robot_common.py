@@ -46,10 +46,22 @@ class SettingsNode(Node):
         for spec in self._specs.values():
             try:
                 self.declare_parameter(spec.name, spec.default, descriptor(spec))
-            except InvalidParameterValueException:
-                raise StartupError(self._refusal) from None
+            except InvalidParameterValueException as exc:
+                raise StartupError(self._refusal or self._explain(spec, exc)) from None
             except InvalidParameterTypeException as exc:
                 raise StartupError(f"{spec.name}: {' '.join(str(exc).split())}") from None
+
+    def _explain(self, spec: Setting, exc: Exception) -> str:
+        """The project's message for a start-up value rclpy's descriptor check refused."""
+        # rclpy checks the descriptor's range before the on-set callback runs; the override
+        # itself gives the value (rclpy keeps the overrides in this attribute).
+        override = getattr(self, "_parameter_overrides", {}).get(spec.name)
+        if override is not None:
+            try:
+                coerce(spec, override)
+            except (CberbError, ValueError) as err:
+                return " ".join(str(err).split())
+        return f"{spec.name}: {' '.join(str(exc).split())}"
 
     @property
     def config(self) -> Mapping[str, Any]:

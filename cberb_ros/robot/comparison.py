@@ -85,6 +85,8 @@ class Comparison:
     gain: float
     results: dict[str, ChainResult]
     missing: dict[str, ChainRecord]
+    truth_time_s: Array  # the truth's samples as received, s since the motion started
+    truth_orientation: Array
 
     def as_dict(self) -> dict[str, Any]:
         chains: dict[str, Any] = {n: r.as_dict() for n, r in self.results.items()}
@@ -178,4 +180,4 @@ def compare(
             predicted["heading_bias_final_rad"] = float(drift[-1])
             predicted["tilt_bias_level_rad"] = horizontal / gain if gain > 0 else math.inf
         results[rec.name] = ChainResult(rec.name, rec.label, errors, summary, predicted, rec)
-    return Comparison(trajectory, rate_hz, gain, results, missing)
+    return Comparison(trajectory, rate_hz, gain, results, missing, truth_t, tq)
