@@ -19,7 +19,7 @@ from .argtypes import positive_float
 from .model.errors import ParameterError
 from .robot.baseline import matched_gaussian_noise
 from .robot.gaussian_imu import GaussianGyroNoise
-from .robot.settings import GAUSSIAN_IMU, gaussian_noise_from, robot_for_node
+from .robot.settings import GAUSSIAN_IMU_NODE, gaussian_noise_from, robot_for_node
 from .sensor.settings import parse_assignments
 
 __all__ = ["cmd_ahrs", "register"]
@@ -38,7 +38,7 @@ def _gaussian(items: list[str], rate_hz: float, values: dict[str, Any]) -> Gauss
     base = matched_gaussian_noise(rate_hz, values)
     if not items:
         return base
-    specs = {s.name: s for s in robot_for_node(GAUSSIAN_IMU) if s.name in _GAUSSIAN_NAMES}
+    specs = {s.name: s for s in robot_for_node(GAUSSIAN_IMU_NODE) if s.name in _GAUSSIAN_NAMES}
     current: dict[str, Any] = {
         "stddev": base.stddev_rad_s,
         "bias_mean": base.bias_mean_rad_s,

@@ -30,7 +30,7 @@ __all__ = [
     "TEMPERATURE",
     "TEMPERATURE_INPUT",
     "TOPIC_TYPES",
-    "TRUTH_IMU_TOPIC",
+    "TRUTH_IMU",
     "UNMEASURED_VARIANCE",
     "VECTOR3_STAMPED",
     "ZERO_CELSIUS_K",
@@ -65,7 +65,7 @@ IMU_TEMPERATURE = "/imu/temperature"  # gyro_sim's on-chip sensor, every sample
 TEMPERATURE_INPUT = "/temperature"  # the device temperature gyro_sim takes as input
 # The topics replay needs; RECORDED_TOPICS adds what a bag carries beyond them.
 # The robot-stack demo: the ideal IMU a simulator publishes, and an attitude filter's output.
-TRUTH_IMU_TOPIC = "/truth/imu"
+TRUTH_IMU = "/truth/imu"
 IMU_DATA = "/imu/data"
 GYRO_TOPICS = (SPIN_RATE_CMD, MODAL_FREQUENCIES, IMU_DATA_RAW, RATE_ESTIMATE, DIAGNOSTICS)
 RECORDED_TOPICS = (*GYRO_TOPICS, IMU_TEMPERATURE)
@@ -77,7 +77,7 @@ TOPIC_TYPES = {
     DIAGNOSTICS: DIAGNOSTIC_ARRAY,
     IMU_TEMPERATURE: TEMPERATURE,
     TEMPERATURE_INPUT: TEMPERATURE,
-    TRUTH_IMU_TOPIC: IMU,
+    TRUTH_IMU: IMU,
     IMU_DATA: IMU,
 }
 

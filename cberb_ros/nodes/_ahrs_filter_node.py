@@ -20,7 +20,7 @@ from sensor_msgs.msg import Imu
 from ..interfaces import NS_PER_S
 from ..model.errors import CberbError
 from ..robot.attitude import AttitudeFilter, FilterUnavailable
-from ..robot.settings import AHRS_FILTER, robot_for_node
+from ..robot.settings import AHRS_FILTER_NODE, robot_for_node
 from ._common import SENSOR_QOS
 from ._robot_common import (
     SettingsNode,
@@ -43,7 +43,7 @@ class AhrsFilterNode(SettingsNode):
     """An attitude filter consuming a gyro. Keyword arguments go to rclpy.node.Node."""
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__(AHRS_FILTER, robot_for_node(AHRS_FILTER), **kwargs)
+        super().__init__(AHRS_FILTER_NODE, robot_for_node(AHRS_FILTER_NODE), **kwargs)
         cfg = self.config
         try:
             AttitudeFilter(100.0)  # imufusion is there (a clear start-up error if not)

@@ -17,7 +17,7 @@ from sensor_msgs.msg import Imu
 
 from ..interfaces import NS_PER_S
 from ..robot.gaussian_imu import GaussianGyro
-from ..robot.settings import GAUSSIAN_IMU, gaussian_noise_from, robot_for_node
+from ..robot.settings import GAUSSIAN_IMU_NODE, gaussian_noise_from, robot_for_node
 from ._common import INPUT_QOS, SENSOR_QOS
 from ._robot_common import SettingsNode, set_vector, stamp_ns_of, unmeasured, vector_of
 
@@ -30,7 +30,7 @@ class GaussianImuNode(SettingsNode):
     """The baseline IMU of the robot-stack demo. Keyword arguments go to rclpy.node.Node."""
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__(GAUSSIAN_IMU, robot_for_node(GAUSSIAN_IMU), **kwargs)
+        super().__init__(GAUSSIAN_IMU_NODE, robot_for_node(GAUSSIAN_IMU_NODE), **kwargs)
         self.noise = gaussian_noise_from(self.config)
         self.gyro = GaussianGyro(self.noise, seed=int(self.config["seed"]))
         self._last_ns: int | None = None

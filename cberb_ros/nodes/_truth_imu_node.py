@@ -12,7 +12,7 @@ from typing import Any
 from sensor_msgs.msg import Imu
 
 from ..interfaces import NS_PER_S, period_ns
-from ..robot.settings import TRUTH_IMU, robot_for_node
+from ..robot.settings import TRUTH_IMU_NODE, robot_for_node
 from ..robot.trajectory import TrajectoryState, standard_trajectory
 from ._common import SENSOR_QOS, stamp_from_ns
 from ._robot_common import SettingsNode, set_quaternion, set_vector
@@ -27,7 +27,7 @@ class TruthImuNode(SettingsNode):
     """The truth of the robot-stack demo. Keyword arguments go to rclpy.node.Node."""
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__(TRUTH_IMU, robot_for_node(TRUTH_IMU), **kwargs)
+        super().__init__(TRUTH_IMU_NODE, robot_for_node(TRUTH_IMU_NODE), **kwargs)
         cfg = self.config
         self.trajectory = standard_trajectory(
             float(cfg["trajectory_duration"]), speed_m_s=float(cfg["speed"])

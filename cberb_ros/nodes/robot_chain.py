@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from ..interfaces import NS_PER_S, TRUTH_IMU_TOPIC
+from ..interfaces import NS_PER_S, TRUTH_IMU
 from ..model.errors import CberbError, ParameterError
 from ..robot.baseline import cberb_arw_rad_s_per_sqrt_hz
 from ..robot.comparison import ChainRecord, Comparison, compare
@@ -131,13 +131,12 @@ def run_chains(
         executor.add_node(node)
         return node
 
-    def kwargs(namespace: str, params: Mapping[str, Any], *remaps: str) -> dict[str, Any]:
-        rules = [f"truth/imu:={TRUTH_IMU_TOPIC}", *remaps]
+    def kwargs(namespace: str, params: Mapping[str, Any]) -> dict[str, Any]:
         return {
             "context": context,
             "namespace": namespace,
             "parameter_overrides": [Parameter(k, value=v) for k, v in params.items()],
-            "cli_args": ["--ros-args", *(a for r in rules for a in ("-r", r))],
+            "cli_args": ["--ros-args", "-r", f"truth/imu:={TRUTH_IMU}"],
         }
 
     live = [n for n in options.chains if records[n].available]
@@ -209,7 +208,7 @@ def run_chains(
             truth_stamps.append(stamp_ns_of(msg))
             truth_q.append(quaternion_of(msg.orientation))
 
-        recorder.create_subscription(Imu, TRUTH_IMU_TOPIC, on_truth, qos_profile_sensor_data)
+        recorder.create_subscription(Imu, TRUTH_IMU, on_truth, qos_profile_sensor_data)
         for name in live:
             rec = records[name]
 
@@ -232,8 +231,7 @@ def run_chains(
         say(f"waiting for {len(live)} chain(s) to connect")
         if not spin_until(lambda: truth.motion_start_ns is not None, options.startup_timeout_s):
             raise RunError(
-                f"the chains did not connect to {TRUTH_IMU_TOPIC} within "
-                f"{options.startup_timeout_s:g} s"
+                f"the chains did not connect to {TRUTH_IMU} within {options.startup_timeout_s:g} s"
             )
         say(f"running the {options.duration_s:g} s trajectory")
         start = truth.motion_start_ns

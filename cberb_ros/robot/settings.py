@@ -16,20 +16,20 @@ from .attitude import DEFAULT_GAIN
 from .gaussian_imu import ADIS16448_BIAS, GaussianGyroNoise, stddev_for_arw
 
 __all__ = [
-    "AHRS_FILTER",
+    "AHRS_FILTER_NODE",
     "DEFAULT_GAUSSIAN_STDDEV_RAD_S",
-    "GAUSSIAN_IMU",
+    "GAUSSIAN_IMU_NODE",
     "ROBOT_SETTINGS",
-    "TRUTH_IMU",
+    "TRUTH_IMU_NODE",
     "gaussian_noise_from",
     "robot_defaults",
     "robot_for_node",
     "robot_parameter_table",
 ]
 
-TRUTH_IMU = "truth_imu"
-GAUSSIAN_IMU = "gaussian_imu"
-AHRS_FILTER = "ahrs_filter"
+TRUTH_IMU_NODE = "truth_imu"
+GAUSSIAN_IMU_NODE = "gaussian_imu"
+AHRS_FILTER_NODE = "ahrs_filter"
 
 # The CBERB gyroscope's angle random walk at gyro_sim's defaults (`cberb budget`:
 # arw_rad_s_per_sqrt_hz = 4.6758e-4) at 200 Hz; test/robot checks it against the budget.
@@ -49,14 +49,14 @@ ROBOT_SETTINGS: tuple[Setting, ...] = (
         unit="Hz",
         low=1.0,
         high=2000.0,
-        nodes=(TRUTH_IMU,),
+        nodes=(TRUTH_IMU_NODE,),
         notes="samples sit on a regular grid of the node clock, like gyro_sim's",
     ),
     _read_only(
         "frame_id",
         "imu_link",
         "frame_id of the published headers",
-        nodes=(TRUTH_IMU,),
+        nodes=(TRUTH_IMU_NODE,),
         notes="gaussian_imu and ahrs_filter copy the frame of what they receive",
     ),
     _read_only(
@@ -66,7 +66,7 @@ ROBOT_SETTINGS: tuple[Setting, ...] = (
         unit="s",
         low=0.5,
         high=86400.0,
-        nodes=(TRUTH_IMU,),
+        nodes=(TRUTH_IMU_NODE,),
         notes="the script's stretches are fractions of it; after it the body holds still",
     ),
     _read_only(
@@ -76,7 +76,7 @@ ROBOT_SETTINGS: tuple[Setting, ...] = (
         unit="m/s",
         low=-1000.0,
         high=1000.0,
-        nodes=(TRUTH_IMU,),
+        nodes=(TRUTH_IMU_NODE,),
         notes="0: turning in place, the accelerometer reads gravity only",
     ),
     _read_only(
@@ -85,7 +85,7 @@ ROBOT_SETTINGS: tuple[Setting, ...] = (
         "hold the initial attitude until truth/imu has this many subscribers",
         low=0,
         high=1000,
-        nodes=(TRUTH_IMU,),
+        nodes=(TRUTH_IMU_NODE,),
         notes="publishes the static start meanwhile; 0 starts the motion at once",
     ),
     _read_only(
@@ -95,7 +95,7 @@ ROBOT_SETTINGS: tuple[Setting, ...] = (
         unit="rad/s",
         low=0.0,
         high=10.0,
-        nodes=(GAUSSIAN_IMU,),
+        nodes=(GAUSSIAN_IMU_NODE,),
         notes="default: the CBERB gyro's angle random walk at its defaults times sqrt(200 Hz)",
     ),
     _read_only(
@@ -105,7 +105,7 @@ ROBOT_SETTINGS: tuple[Setting, ...] = (
         unit="rad/s",
         low=-10.0,
         high=10.0,
-        nodes=(GAUSSIAN_IMU,),
+        nodes=(GAUSSIAN_IMU_NODE,),
         notes="drawn once per axis, its sign flipped with probability 1/2",
     ),
     _read_only(
@@ -115,7 +115,7 @@ ROBOT_SETTINGS: tuple[Setting, ...] = (
         unit="rad/s",
         low=0.0,
         high=10.0,
-        nodes=(GAUSSIAN_IMU,),
+        nodes=(GAUSSIAN_IMU_NODE,),
         notes="default 0.5 deg/s, gz-sensors' ADIS16448 example",
     ),
     _read_only(
@@ -125,7 +125,7 @@ ROBOT_SETTINGS: tuple[Setting, ...] = (
         unit="rad/s/sqrt(s)",
         low=0.0,
         high=10.0,
-        nodes=(GAUSSIAN_IMU,),
+        nodes=(GAUSSIAN_IMU_NODE,),
         notes="stationary spread sigma sqrt(tau / 2); default 2 x 4 deg/h/sqrt(Hz) (ADIS16448)",
     ),
     _read_only(
@@ -135,7 +135,7 @@ ROBOT_SETTINGS: tuple[Setting, ...] = (
         unit="s",
         low=0.0,
         high=1.0e9,
-        nodes=(GAUSSIAN_IMU,),
+        nodes=(GAUSSIAN_IMU_NODE,),
         notes="0: no dynamic bias; the turn-on bias decays with it, as in gz-sensors",
     ),
     _read_only(
@@ -144,7 +144,7 @@ ROBOT_SETTINGS: tuple[Setting, ...] = (
         "seed of the noise generator",
         low=0,
         high=2147483647,
-        nodes=(GAUSSIAN_IMU,),
+        nodes=(GAUSSIAN_IMU_NODE,),
         notes="same seed, same noise",
     ),
     _read_only(
@@ -154,14 +154,14 @@ ROBOT_SETTINGS: tuple[Setting, ...] = (
         unit="1/s",
         low=0.0,
         high=100.0,
-        nodes=(AHRS_FILTER,),
+        nodes=(AHRS_FILTER_NODE,),
         notes="tilt settles with this rate; 0 integrates the gyro alone",
     ),
     _read_only(
         "align_from_truth",
         True,
         "start from the first truth/imu orientation (skipping Fusion's 3 s start-up)",
-        nodes=(AHRS_FILTER,),
+        nodes=(AHRS_FILTER_NODE,),
         notes="false: start at the identity and level from the accelerometer",
     ),
     _read_only(
@@ -171,7 +171,7 @@ ROBOT_SETTINGS: tuple[Setting, ...] = (
         unit="s",
         low=0.0,
         high=10.0,
-        nodes=(AHRS_FILTER,),
+        nodes=(AHRS_FILTER_NODE,),
         notes="a gyro sample without truth that close updates from the gyro alone (counted)",
     ),
 )
