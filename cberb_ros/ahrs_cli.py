@@ -18,11 +18,12 @@ from typing import Any
 from .argtypes import positive_float
 from .model.errors import ParameterError
 from .robot.baseline import matched_gaussian_noise
+from .robot.comparison import Comparison
 from .robot.gaussian_imu import GaussianGyroNoise
 from .robot.settings import GAUSSIAN_IMU_NODE, gaussian_noise_from, robot_for_node
 from .sensor.settings import parse_assignments
 
-__all__ = ["cmd_ahrs", "register"]
+__all__ = ["cmd_ahrs", "print_comparison", "register"]
 
 _GAUSSIAN_NAMES = (
     "stddev",
@@ -101,49 +102,46 @@ def cmd_ahrs(args: argparse.Namespace) -> dict[str, Any]:
         out["plot"] = str(plot_comparison(comparison, args.plot))
     if args.json:
         return out
-    names = list(comparison.results)
     print(
         f"{args.duration_s:g} s trajectory at {args.rate_hz:g} Hz, Fusion AHRS gain {args.gain:g}"
     )
-    head = ["metric (deg)", *(comparison.results[n].label for n in names)]
-    rows = [head]
-    for key in (
-        "heading_rms_rad",
-        "heading_final_rad",
-        "heading_max_abs_rad",
-        "tilt_rms_rad",
-        "tilt_final_rad",
-        "tilt_max_rad",
-        "attitude_rms_rad",
-        "attitude_final_rad",
-    ):
-        rows.append(
-            [
-                key.removesuffix("_rad"),
-                *(_deg(getattr(comparison.results[n].summary, key)) for n in names),
-            ]
-        )
-    keys = sorted({k for n in names for k in comparison.results[n].predicted})
-    for key in keys:
-        rows.append(
-            [
-                f"predicted {key.removesuffix('_rad')}",
-                *(
-                    _deg(comparison.results[n].predicted[key])
-                    if key in comparison.results[n].predicted
-                    else "-"
-                    for n in names
-                ),
-            ]
-        )
-    widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
-    for r in rows:
-        print("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)))
-    for name, rec in comparison.missing.items():
-        print(f"{name}: not run ({rec.reason})")
+    print_comparison(comparison)
     if args.plot:
         print(f"plot: {out['plot']}")
     return {}
+
+
+_SUMMARY_KEYS = (
+    "heading_rms_rad",
+    "heading_final_rad",
+    "heading_max_abs_rad",
+    "tilt_rms_rad",
+    "tilt_final_rad",
+    "tilt_max_rad",
+    "attitude_rms_rad",
+    "attitude_final_rad",
+)
+
+
+def print_comparison(comparison: Comparison) -> None:
+    """The chains side by side, in degrees: measured errors, then the noise's predictions."""
+    results = comparison.results
+    names = list(results)
+    rows = [["metric (deg)", *(results[n].label for n in names)]]
+    for key in _SUMMARY_KEYS:
+        rows.append(
+            [key.removesuffix("_rad"), *(_deg(getattr(results[n].summary, key)) for n in names)]
+        )
+    for key in sorted({k for n in names for k in results[n].predicted}):
+        cells = [
+            _deg(results[n].predicted[key]) if key in results[n].predicted else "-" for n in names
+        ]
+        rows.append([f"predicted {key.removesuffix('_rad')}", *cells])
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    for r in rows:
+        print("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip())
+    for name, rec in comparison.missing.items():
+        print(f"{name}: not run ({rec.reason})")
 
 
 def register(sub: Any, common: argparse.ArgumentParser) -> None:

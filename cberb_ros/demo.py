@@ -5,6 +5,9 @@
    a commander node publishing a sine on ``spin_rate_cmd``, recorded by ``cberb record``'s
    recorder into an MCAP bag; then the bag is replayed offline and commanded, simulated and
    estimated rates are compared.
+3. The robot-stack consumer (``cberb ahrs``, short form): a truth node's trajectory feeds the
+   three-axis gyro_sim and a gz-sensors Gaussian IMU of the same white noise; the Fusion
+   AHRS consumes each and its heading and tilt errors are set side by side.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ DEMO_AMPLITUDE_RAD_S = 2.0
 DEMO_PERIOD_S = 2.0
 DEMO_PUBLISH_RATE_HZ = 200.0
 DEMO_COMMAND_RATE_HZ = 200.0
+DEMO_AHRS_DURATION_S = 6.0
 
 
 class DemoError(CberbError, RuntimeError):
@@ -167,6 +171,12 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
         for k in ("bag", "plot", "errors", "offline_vs_online", "latency", "samples", "table")
         if k in live
     }
+    comparison = _consumer(args.ahrs_duration)
+    from .ahrs_plot import plot_comparison
+
+    ahrs = comparison.as_dict()
+    ahrs["plot"] = str(plot_comparison(comparison, out / "demo_ahrs.png"))
+    result["ahrs"] = ahrs
     if args.json:
         return result
     print(
@@ -186,7 +196,24 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
     for topic, agree in live.get("offline_vs_online", {}).items():
         print(f"offline inversion vs {topic}: identical={agree['identical']}")
     print(f"plot: {live['plot']}")
+    from .ahrs_cli import print_comparison
+
+    print(
+        f"\nRobot-stack consumer (cberb ahrs --duration-s {args.ahrs_duration:g}): the Fusion "
+        "AHRS fed by each gyro and the truth's accelerometer; errors against the truth"
+    )
+    print_comparison(comparison)
+    print(f"plot: {ahrs['plot']}")
     return {}
+
+
+def _consumer(duration_s: float) -> Any:
+    """The robot-stack chains, live, for a short trajectory (`cberb ahrs`'s short form)."""
+    try:
+        from .nodes.robot_chain import ChainOptions, run_chains
+    except ImportError as exc:
+        raise DemoError(f"the live demo needs rclpy ({exc}); run `make setup` first") from None
+    return run_chains(ChainOptions(duration_s=duration_s))
 
 
 def _duration(text: str) -> float:
@@ -206,5 +233,12 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--duration", type=_duration, default=6.0, metavar="S", help="seconds of live recording"
     )
-    p.add_argument("--no-live", action="store_true", help="skip the live ROS part")
+    p.add_argument(
+        "--ahrs-duration",
+        type=_duration,
+        default=DEMO_AHRS_DURATION_S,
+        metavar="S",
+        help="seconds of the robot-stack consumer's trajectory",
+    )
+    p.add_argument("--no-live", action="store_true", help="skip the live ROS parts")
     p.set_defaults(handler=run_demo)

@@ -63,10 +63,10 @@ RATE_ESTIMATE = "/rate_estimate"
 DIAGNOSTICS = "/diagnostics"
 IMU_TEMPERATURE = "/imu/temperature"  # gyro_sim's on-chip sensor, every sample
 TEMPERATURE_INPUT = "/temperature"  # the device temperature gyro_sim takes as input
-# The topics replay needs; RECORDED_TOPICS adds what a bag carries beyond them.
 # The robot-stack demo: the ideal IMU a simulator publishes, and an attitude filter's output.
 TRUTH_IMU = "/truth/imu"
 IMU_DATA = "/imu/data"
+# The topics replay needs; RECORDED_TOPICS adds what a bag carries beyond them.
 GYRO_TOPICS = (SPIN_RATE_CMD, MODAL_FREQUENCIES, IMU_DATA_RAW, RATE_ESTIMATE, DIAGNOSTICS)
 RECORDED_TOPICS = (*GYRO_TOPICS, IMU_TEMPERATURE)
 TOPIC_TYPES = {

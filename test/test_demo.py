@@ -16,7 +16,17 @@ CBERB = shutil.which("cberb") or str(Path(sys.executable).with_name("cberb"))
 
 def test_demo_runs_live_nodes_records_and_compares(tmp_path: Path) -> None:
     proc = subprocess.run(
-        [CBERB, "demo", "--out", str(tmp_path), "--duration", "2.5", "--json"],
+        [
+            CBERB,
+            "demo",
+            "--out",
+            str(tmp_path),
+            "--duration",
+            "2.5",
+            "--ahrs-duration",
+            "3",
+            "--json",
+        ],
         capture_output=True,
         text=True,
         timeout=180,
@@ -40,3 +50,14 @@ def test_demo_runs_live_nodes_records_and_compares(tmp_path: Path) -> None:
     assert errors["rms_rad_s"] < 0.1
     assert abs(errors["scale_factor_error"]) < 0.02
     assert Path(live["plot"]).stat().st_size > 10_000
+    # The robot-stack consumer: each chain's filter ran on real messages, errors bounded.
+    ahrs = out["ahrs"]
+    assert ahrs["duration_s"] == 3.0
+    for name in ("gaussian", "ideal"):
+        chain = ahrs["chains"][name]
+        assert chain["available"] is True, chain
+        assert chain["counts"]["published"] >= 0.9 * 3.0 * ahrs["rate_hz"]
+        assert chain["summary"]["attitude_rms_rad"] < 0.1  # 6 deg: gross errors only
+    cberb = ahrs["chains"]["cberb"]
+    assert cberb["available"] is True or cberb["reason"]
+    assert Path(ahrs["plot"]).stat().st_size > 10_000

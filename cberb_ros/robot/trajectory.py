@@ -133,6 +133,7 @@ class Trajectory:
         self.gravity_m_s2 = float(gravity_m_s2)
         self._durations = np.array([s.duration_s for s in self.segments])
         self._starts = np.concatenate(([0.0], np.cumsum(self._durations)))
+        self._starts[-1] = math.fsum(self._durations)
         self._axes = np.zeros((len(self.segments), 3))
         for i, s in enumerate(self.segments):
             if s.axis:
@@ -181,8 +182,11 @@ def standard_trajectory(duration_s: float, *, speed_m_s: float = 0.0) -> Traject
     """``STANDARD_SCRIPT`` laid over ``duration_s``: turns, a climb, a roll, static stretches."""
     if not (math.isfinite(duration_s) and duration_s > 0.0):
         raise ParameterError(f"duration_s={duration_s!r}; allowed: a finite number > 0 s")
+    lengths = [fraction * duration_s for fraction, *_ in STANDARD_SCRIPT]
+    # The last stretch takes what rounding left, so that the script lasts duration_s exactly.
+    lengths[-1] = duration_s - math.fsum(lengths[:-1])
     segments = [
-        Segment(fraction * duration_s, axis, math.radians(angle_deg), label)
-        for fraction, axis, angle_deg, label in STANDARD_SCRIPT
+        Segment(length, axis, math.radians(angle_deg), label)
+        for length, (_f, axis, angle_deg, label) in zip(lengths, STANDARD_SCRIPT, strict=True)
     ]
     return Trajectory(segments, speed_m_s=speed_m_s)
