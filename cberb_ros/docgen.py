@@ -13,6 +13,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+from .robot.settings import robot_parameter_table
 from .sensor.settings import parameter_table
 
 __all__ = ["BLOCKS", "FILES", "main", "render"]
@@ -20,6 +21,7 @@ __all__ = ["BLOCKS", "FILES", "main", "render"]
 BLOCKS: dict[str, Callable[[], str]] = {
     "parameters": lambda: parameter_table(),
     "parameters-detailed": lambda: parameter_table(detailed=True),
+    "robot-parameters": robot_parameter_table,
 }
 FILES = ("README.md", "docs/nodes.md")
 
