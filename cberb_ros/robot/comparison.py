@@ -27,6 +27,7 @@ from .quaternion import rotate
 from .trajectory import Trajectory
 
 __all__ = [
+    "SERIES_POINTS",
     "ChainRecord",
     "ChainResult",
     "Comparison",
@@ -36,6 +37,7 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
+SERIES_POINTS = 500  # the errors in time in the JSON: every k-th sample, at most this many
 
 
 @dataclass
@@ -66,10 +68,18 @@ class ChainResult:
     record: ChainRecord
 
     def as_dict(self) -> dict[str, Any]:
+        e = self.errors
+        every = max(1, -(-e.time_s.size // SERIES_POINTS))
         return {
             "label": self.label,
             "available": True,
             "summary": self.summary.as_dict(),
+            "series": {
+                "time_s": e.time_s[::every].tolist(),
+                "heading_rad": e.heading_rad[::every].tolist(),
+                "tilt_rad": e.tilt_rad[::every].tolist(),
+                "attitude_rad": e.attitude_rad[::every].tolist(),
+            },
             "predicted": dict(self.predicted),
             "counts": dict(self.record.counts),
             "gyro": dict(self.record.gyro),
