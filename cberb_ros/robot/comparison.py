@@ -66,6 +66,7 @@ class ChainResult:
     summary: ErrorSummary
     predicted: dict[str, float]
     record: ChainRecord
+    bias_heading_rad: Array | None = None  # the known bias's heading drift at each sample
 
     def as_dict(self) -> dict[str, Any]:
         e = self.errors
@@ -183,11 +184,12 @@ def compare(
         errors = attitude_errors(t, q_est, q_true)
         summary = summarise(errors)
         predicted = white_noise_prediction(rec.arw_rad_s_per_sqrt_hz, summary.duration_s, gain)
-        if rec.bias_rad_s is not None:
+        drift = None
+        if rec.bias_rad_s is not None and np.any(np.asarray(rec.bias_rad_s) != 0.0):
             b = np.asarray(rec.bias_rad_s, dtype=float)
-            drift = bias_heading_drift_rad(t, q_true, b)
+            drift = bias_heading_drift_rad(t - t[0], q_true, b)
             horizontal = math.hypot(float(b[0]), float(b[1]))  # level attitude
             predicted["heading_bias_final_rad"] = float(drift[-1])
             predicted["tilt_bias_level_rad"] = horizontal / gain if gain > 0 else math.inf
-        results[rec.name] = ChainResult(rec.name, rec.label, errors, summary, predicted, rec)
+        results[rec.name] = ChainResult(rec.name, rec.label, errors, summary, predicted, rec, drift)
     return Comparison(trajectory, rate_hz, gain, results, missing, truth_t, tq)
