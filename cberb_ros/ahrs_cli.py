@@ -137,6 +137,17 @@ def print_comparison(comparison: Comparison) -> None:
             _deg(results[n].predicted[key]) if key in results[n].predicted else "-" for n in names
         ]
         rows.append([f"predicted {key.removesuffix('_rad')}", *cells])
+    for key, label in (
+        ("mean_rad_s", "gyro error mean x y z (deg/s)"),
+        ("std_rad_s", "gyro error std x y z (deg/s)"),
+    ):
+        cells = [
+            " ".join(f"{math.degrees(v):+.2g}" for v in results[n].gyro_error[key])
+            if key in results[n].gyro_error
+            else "-"
+            for n in names
+        ]
+        rows.append([label, *cells])
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     for r in rows:
         print("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip())

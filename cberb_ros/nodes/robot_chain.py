@@ -103,7 +103,7 @@ def run_chains(
         from ._ahrs_filter_node import AhrsFilterNode
         from ._gaussian_imu_node import GaussianImuNode
         from ._gyro_sim_node import GyroSimNode
-        from ._robot_common import quaternion_of, stamp_ns_of
+        from ._robot_common import quaternion_of, stamp_ns_of, vector_of
         from ._truth_imu_node import TruthImuNode
     except ImportError as exc:
         raise RunError(f"`cberb ahrs` needs rclpy ({exc}); run `make setup` first") from None
@@ -203,10 +203,12 @@ def run_chains(
         recorder = add(Node("cberb_ahrs_recorder", context=context))
         truth_stamps: list[int] = []
         truth_q: list[np.ndarray] = []
+        truth_w: list[np.ndarray] = []
 
         def on_truth(msg: Imu) -> None:
             truth_stamps.append(stamp_ns_of(msg))
             truth_q.append(quaternion_of(msg.orientation))
+            truth_w.append(vector_of(msg.angular_velocity))
 
         recorder.create_subscription(Imu, TRUTH_IMU, on_truth, qos_profile_sensor_data)
         for name in live:
@@ -216,8 +218,15 @@ def run_chains(
                 rec.stamp_ns.append(stamp_ns_of(msg))
                 rec.orientation.append(quaternion_of(msg.orientation))
 
+            def on_gyro(msg: Imu, rec: ChainRecord = rec) -> None:
+                rec.gyro_stamp_ns.append(stamp_ns_of(msg))
+                rec.gyro_rate_rad_s.append(vector_of(msg.angular_velocity))
+
             recorder.create_subscription(
                 Imu, f"/{name}/imu/data", on_estimate, qos_profile_sensor_data
+            )
+            recorder.create_subscription(
+                Imu, f"/{name}/imu/data_raw", on_gyro, qos_profile_sensor_data
             )
 
         def spin_until(done: Callable[[], bool], timeout_s: float) -> bool:
@@ -262,6 +271,7 @@ def run_chains(
         truth_stamps,
         truth_q,
         list(records.values()),
+        truth_w,
         motion_start_ns=motion_start,
         rate_hz=options.rate_hz,
         gain=options.gain,

@@ -48,6 +48,8 @@ class ChainRecord:
     label: str
     stamp_ns: list[int] = field(default_factory=list)
     orientation: list[Array] = field(default_factory=list)
+    gyro_stamp_ns: list[int] = field(default_factory=list)  # the gyro's imu/data_raw
+    gyro_rate_rad_s: list[Array] = field(default_factory=list)
     arw_rad_s_per_sqrt_hz: float = math.nan
     bias_rad_s: Array | None = None  # a known constant bias (body frame), if any
     counts: dict[str, int] = field(default_factory=dict)
@@ -67,6 +69,7 @@ class ChainResult:
     predicted: dict[str, float]
     record: ChainRecord
     bias_heading_rad: Array | None = None  # the known bias's heading drift at each sample
+    gyro_error: dict[str, list[float]] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
         e = self.errors
@@ -84,6 +87,7 @@ class ChainResult:
             "predicted": dict(self.predicted),
             "counts": dict(self.record.counts),
             "gyro": dict(self.record.gyro),
+            "gyro_error": {k: list(v) for k, v in self.gyro_error.items()},
         }
 
 
@@ -144,11 +148,40 @@ def bias_heading_drift_rad(time_s: ArrayLike, truth: ArrayLike, bias_rad_s: Arra
     return np.concatenate(([0.0], np.cumsum(steps)))
 
 
+def _gyro_error(
+    rec: ChainRecord, truth_t: Array, truth_rate: Array, start_ns: int, static_s: float
+) -> dict[str, list[float]]:
+    """What the filter was fed: the gyro's rate minus the truth's (linear in time), per axis.
+
+    ``static_*`` covers the motion's first (static) stretch, where the error is the bias;
+    the rest covers the whole record inside the truth's.
+    """
+    if not rec.gyro_stamp_ns:
+        return {}
+    t = (np.asarray(rec.gyro_stamp_ns, dtype=np.int64) - start_ns) / NS_PER_S
+    inside = (t >= truth_t[0]) & (t <= truth_t[-1])
+    if not np.any(inside):
+        return {}
+    t = t[inside]
+    rate = np.asarray(rec.gyro_rate_rad_s, dtype=float).reshape(-1, 3)[inside]
+    truth = np.stack([np.interp(t, truth_t, truth_rate[:, i]) for i in range(3)], axis=1)
+    err = rate - truth
+    out = {
+        "mean_rad_s": err.mean(axis=0).tolist(),
+        "std_rad_s": err.std(axis=0).tolist(),
+    }
+    static = (t >= 0.0) & (t <= static_s)
+    if np.count_nonzero(static) >= 2:
+        out["static_mean_rad_s"] = err[static].mean(axis=0).tolist()
+    return out
+
+
 def compare(
     trajectory: Trajectory,
     truth_stamp_ns: ArrayLike,
     truth_orientation: ArrayLike,
     records: list[ChainRecord],
+    truth_rate_rad_s: ArrayLike | None = None,
     *,
     motion_start_ns: int,
     rate_hz: float,
@@ -160,6 +193,11 @@ def compare(
     ts = ts[order]
     keep = np.concatenate(([True], np.diff(ts) > 0))
     tq = np.asarray(truth_orientation, dtype=float).reshape(-1, 4)[order][keep]
+    tw = (
+        np.asarray(truth_rate_rad_s, dtype=float).reshape(-1, 3)[order][keep]
+        if truth_rate_rad_s is not None
+        else None
+    )
     truth_t = (ts[keep] - motion_start_ns) / NS_PER_S
     results: dict[str, ChainResult] = {}
     missing: dict[str, ChainRecord] = {}
@@ -191,5 +229,12 @@ def compare(
             horizontal = math.hypot(float(b[0]), float(b[1]))  # level attitude
             predicted["heading_bias_final_rad"] = float(drift[-1])
             predicted["tilt_bias_level_rad"] = horizontal / gain if gain > 0 else math.inf
-        results[rec.name] = ChainResult(rec.name, rec.label, errors, summary, predicted, rec, drift)
+        gyro_error = (
+            _gyro_error(rec, truth_t, tw, motion_start_ns, trajectory.segments[0].duration_s)
+            if tw is not None
+            else {}
+        )
+        results[rec.name] = ChainResult(
+            rec.name, rec.label, errors, summary, predicted, rec, drift, gyro_error
+        )
     return Comparison(trajectory, rate_hz, gain, results, missing, truth_t, tq)
