@@ -23,6 +23,7 @@ from ..robot.attitude import AttitudeFilter, FilterUnavailable
 from ..robot.settings import AHRS_FILTER_NODE, robot_for_node
 from ._common import SENSOR_QOS
 from ._robot_common import (
+    CountsDiagnostics,
     SettingsNode,
     quaternion_of,
     set_quaternion,
@@ -68,6 +69,9 @@ class AhrsFilterNode(SettingsNode):
         )
         self._sub_gyro = self.create_subscription(
             Imu, "imu/data_raw", self._on_gyro, qos_profile_sensor_data
+        )
+        self._diagnostics = CountsDiagnostics(
+            self, "attitude filter", self.counts, ("dropped", "unpaired", "gaps", "out_of_order")
         )
 
     def _on_truth(self, msg: Imu) -> None:

@@ -19,7 +19,14 @@ from ..interfaces import NS_PER_S
 from ..robot.gaussian_imu import GaussianGyro
 from ..robot.settings import GAUSSIAN_IMU_NODE, gaussian_noise_from, robot_for_node
 from ._common import INPUT_QOS, SENSOR_QOS
-from ._robot_common import SettingsNode, set_vector, stamp_ns_of, unmeasured, vector_of
+from ._robot_common import (
+    CountsDiagnostics,
+    SettingsNode,
+    set_vector,
+    stamp_ns_of,
+    unmeasured,
+    vector_of,
+)
 
 __all__ = ["GaussianImuNode"]
 
@@ -34,19 +41,19 @@ class GaussianImuNode(SettingsNode):
         self.noise = gaussian_noise_from(self.config)
         self.gyro = GaussianGyro(self.noise, seed=int(self.config["seed"]))
         self._last_ns: int | None = None
-        self.published = 0
-        self.dropped = 0
+        self.counts = {"published": 0, "dropped": 0}
         self._out = Imu()
         unmeasured(self._out, orientation=True, acceleration=True)
         for i in range(3):
             self._out.angular_velocity_covariance[4 * i] = self.noise.stddev_rad_s**2
         self._pub = self.create_publisher(Imu, "imu/data_raw", SENSOR_QOS)
         self._sub = self.create_subscription(Imu, "truth/imu", self._on_truth, INPUT_QOS)
+        self._diagnostics = CountsDiagnostics(self, "Gaussian IMU", self.counts, ("dropped",))
 
     def _on_truth(self, msg: Imu) -> None:
         rate = vector_of(msg.angular_velocity)
         if not np.all(np.isfinite(rate)):
-            self.dropped += 1
+            self.counts["dropped"] += 1
             self.get_logger().warning(
                 f"dropped truth/imu with angular_velocity {rate.tolist()!r}: not finite",
                 throttle_duration_sec=_THROTTLE_S,
@@ -62,4 +69,4 @@ class GaussianImuNode(SettingsNode):
         out.header = msg.header
         set_vector(out.angular_velocity, measured)
         self._pub.publish(out)
-        self.published += 1
+        self.counts["published"] += 1

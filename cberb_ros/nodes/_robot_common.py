@@ -6,6 +6,7 @@ from collections.abc import Iterable, Mapping
 from typing import Any
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Quaternion, Vector3
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
@@ -13,13 +14,15 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Imu
 
-from ..interfaces import NS_PER_S
+from ..interfaces import NS_PER_S, status_name
 from ..model.errors import CberbError
+from ..sensor.diagnostics import Diagnosis, DiagnosticLevel
 from ..sensor.settings import Setting
 from ._parameters import coerce, descriptor
 from .errors import StartupError
 
 __all__ = [
+    "CountsDiagnostics",
     "SettingsNode",
     "quaternion_of",
     "set_quaternion",
@@ -76,6 +79,46 @@ class SettingsNode(Node):
             return SetParametersResult(successful=False, reason=self._refusal)
         self._config.update(values)
         return SetParametersResult(successful=True)
+
+
+class CountsDiagnostics:
+    """A node's counters on ``/diagnostics`` at 1 Hz: WARN while a problem counter grows.
+
+    Args:
+        node: the node that publishes.
+        what: the status name's suffix (after the node's fully-qualified name).
+        counts: the node's live counters (read at every report).
+        problems: the counters whose growth since the last report is a WARN.
+    """
+
+    def __init__(
+        self, node: Node, what: str, counts: Mapping[str, int], problems: Iterable[str]
+    ) -> None:
+        from ._common import to_status
+
+        self._node = node
+        self._counts = counts
+        self._problems = tuple(problems)
+        self._last = dict(counts)
+        self._name = status_name(node.get_fully_qualified_name(), what)
+        self._to_status = to_status
+        self._pub = node.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._timer = node.create_timer(1.0, self.publish)
+
+    def diagnosis(self) -> Diagnosis:
+        """The counters now, and which problem counters grew since the last report."""
+        grew = [k for k in self._problems if self._counts[k] > self._last.get(k, 0)]
+        self._last = dict(self._counts)
+        message = "ok" if not grew else "since the last report: more " + ", ".join(grew)
+        level = DiagnosticLevel.WARN if grew else DiagnosticLevel.OK
+        values = tuple((k, str(v)) for k, v in self._counts.items())
+        return Diagnosis(level, message, "", values)
+
+    def publish(self) -> None:
+        msg = DiagnosticArray()
+        msg.header.stamp = self._node.get_clock().now().to_msg()
+        msg.status = [self._to_status(self.diagnosis(), self._name)]
+        self._pub.publish(msg)
 
 
 def stamp_ns_of(msg: Any) -> int:

@@ -37,7 +37,7 @@ class TruthImuNode(SettingsNode):
         self._wait_for = int(cfg["start_subscribers"])
         self._t0_ns: int | None = None
         self._next_ns: int | None = None
-        self.published = 0
+        self.counts = {"published": 0}
         self._pub = self.create_publisher(Imu, "truth/imu", SENSOR_QOS)
         self._timer = self.create_timer(self._period / NS_PER_S, self._tick)
 
@@ -67,7 +67,7 @@ class TruthImuNode(SettingsNode):
         state = self.trajectory.at(times)
         for i, stamp in enumerate(stamps):
             self._pub.publish(self._message(stamp, state, i))
-        self.published += len(stamps)
+        self.counts["published"] += len(stamps)
 
     def _message(self, stamp_ns: int, state: TrajectoryState, i: int) -> Imu:
         msg = Imu()

@@ -211,3 +211,76 @@ def test_bad_startup_parameter_exits_2_with_one_line(
     assert run.returncode == 2, err
     assert len(err.splitlines()) == 1, err
     assert err.startswith(f"{script}: error:") and words in err, err
+
+
+def test_non_finite_input_is_dropped_counted_and_reported() -> None:
+    """A NaN rate never reaches an output; the count shows on /diagnostics as a WARN."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.parameter import Parameter
+
+    from cberb_ros.nodes._ahrs_filter_node import AhrsFilterNode
+    from cberb_ros.nodes._gaussian_imu_node import GaussianImuNode
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=_domain(33))
+    ns = f"/robot_nan_{os.getpid()}"
+    kwargs = {"context": ctx, "namespace": ns}
+    gauss = GaussianImuNode(**kwargs, parameter_overrides=[Parameter("bias_stddev", value=0.0)])
+    ahrs = AhrsFilterNode(**kwargs)
+    probe = Node("probe", **kwargs)
+    ex = SingleThreadedExecutor(context=ctx)
+    for n in (gauss, ahrs, probe):
+        ex.add_node(n)
+    raw: list[Imu] = []
+    data: list[Imu] = []
+    diag: list[DiagnosticArray] = []
+    probe.create_subscription(Imu, "imu/data_raw", raw.append, qos_profile_sensor_data)
+    probe.create_subscription(Imu, "imu/data", data.append, qos_profile_sensor_data)
+    probe.create_subscription(DiagnosticArray, "/diagnostics", diag.append, 10)
+    truth_pub = probe.create_publisher(Imu, "truth/imu", 10)
+    gyro_pub = probe.create_publisher(Imu, "imu/data_raw", 10)  # a second, faulty gyro
+
+    def spin(seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.01)
+
+    try:
+        deadline = time.monotonic() + DEADLINE_S
+        while time.monotonic() < deadline and not (
+            truth_pub.get_subscription_count() >= 2 and gyro_pub.get_subscription_count() >= 2
+        ):
+            spin(0.05)
+        for k in range(40):
+            msg = Imu()
+            msg.header.stamp.sec, msg.header.stamp.nanosec = 100, k * 5_000_000
+            msg.orientation.w = 1.0
+            msg.linear_acceleration.z = STANDARD_GRAVITY_M_S2
+            msg.angular_velocity.z = math.nan if k == 20 else 0.1
+            truth_pub.publish(msg)
+            if k == 30:
+                bad = Imu()
+                bad.header.stamp.sec, bad.header.stamp.nanosec = 100, k * 5_000_000 + 1
+                bad.angular_velocity.x = math.inf
+                gyro_pub.publish(bad)
+            spin(0.01)
+        spin(1.5)  # a diagnostics report
+        assert gauss.counts["dropped"] == 1 and gauss.counts["published"] == 39
+        assert ahrs.counts["dropped"] >= 1
+        assert data and all(
+            math.isfinite(v)
+            for m in data
+            for v in (m.orientation.w, m.orientation.x, m.orientation.y, m.orientation.z)
+        )
+        assert all(math.isfinite(m.angular_velocity.z) for m in raw if m.angular_velocity.x == 0)
+        statuses = [s for a in diag for s in a.status]
+        gauss_status = [s for s in statuses if s.name == f"{ns}/gaussian_imu: Gaussian IMU"]
+        assert gauss_status and gauss_status[0].level == b"\x01"  # WARN: a drop since last
+        assert dict((kv.key, kv.value) for kv in gauss_status[0].values)["dropped"] == "1"
+        ahrs_status = [s for s in statuses if s.name == f"{ns}/ahrs_filter: attitude filter"]
+        assert ahrs_status and "dropped" in ahrs_status[0].message
+    finally:
+        for n in (gauss, ahrs, probe):
+            ex.remove_node(n)
+            n.destroy_node()
+        ctx.try_shutdown()
