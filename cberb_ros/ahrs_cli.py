@@ -195,7 +195,7 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
         type=_chains,
         default=("cberb", "gaussian", "ideal"),
         metavar="LIST",
-        help="chains to run, of cberb,gaussian,ideal (all three)",
+        help="chains to run, of cberb,cberb_no_g,gaussian,ideal (cberb,gaussian,ideal)",
     )
     p.add_argument(
         "--gaussian",

@@ -11,7 +11,7 @@ from .robot.comparison import Comparison
 
 __all__ = ["plot_comparison"]
 
-_COLOURS = {"cberb": "C0", "gaussian": "C3", "ideal": "0.55"}
+_COLOURS = {"cberb": "C0", "cberb_no_g": "C2", "gaussian": "C3", "ideal": "0.55"}
 _FLOOR_DEG = 1e-5  # log axes: errors below this (the ideal chain at rest) sit on it
 
 

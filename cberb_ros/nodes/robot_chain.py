@@ -6,7 +6,11 @@ chain is a gyro node and an ``ahrs_filter`` in the chain's namespace, the gyro r
 ``<ns>/imu/data``:
 
 * ``cberb``: gyro_sim, three-axis (``sensitive_axis: xyz``), driven by the truth
-  (``input: imu``);
+  (``input: imu``): its rate and its specific force, which the sensor model turns into the
+  device's acceleration error;
+* ``cberb_no_g``: the same gyro_sim reading the truth through a relay that marks the
+  acceleration "not provided" (REP 145), so the sensor model feels none: the gyro's noise
+  alone;
 * ``gaussian``: gaussian_imu, gz-sensors' Gaussian gyro with the CBERB gyro's white noise;
 * ``ideal``: gaussian_imu with no noise at all (the truth's own rate, on the same path):
   the filter's own error floor (its first-order integration).
@@ -32,14 +36,24 @@ from ..robot.gaussian_imu import GaussianGyroNoise
 from ..sensor.settings import defaults as gyro_defaults
 from ..sensor.settings import setting
 
-__all__ = ["CHAINS", "ChainOptions", "RunError", "cberb_chain_support", "run_chains"]
+__all__ = [
+    "CHAINS",
+    "DEFAULT_CHAINS",
+    "ChainOptions",
+    "RunError",
+    "cberb_chain_support",
+    "run_chains",
+]
 
-CHAINS = ("cberb", "gaussian", "ideal")
+CHAINS = ("cberb", "cberb_no_g", "gaussian", "ideal")
+DEFAULT_CHAINS = ("cberb", "gaussian", "ideal")
 _LABELS = {
     "cberb": "CBERB gyro_sim (xyz)",
+    "cberb_no_g": "CBERB, no acceleration input",
     "gaussian": "Gaussian IMU (gz-sensors)",
     "ideal": "ideal gyro (truth)",
 }
+_CBERB_CHAINS = ("cberb", "cberb_no_g")
 _SPIN_S = 0.02
 
 
@@ -79,11 +93,30 @@ class ChainOptions:
     duration_s: float = 60.0
     rate_hz: float = 200.0
     gain: float = 0.5
-    chains: tuple[str, ...] = CHAINS
+    chains: tuple[str, ...] = DEFAULT_CHAINS
     seed: int = 0
     gaussian: GaussianGyroNoise | None = None
     gyro_sim: Mapping[str, Any] = field(default_factory=dict)
     startup_timeout_s: float = 30.0
+
+
+def _rate_only_relay(context: Any, namespace: str, topic: str) -> Any:
+    """A node republishing /truth/imu on ``topic`` with the acceleration marked not provided."""
+    from rclpy.node import Node
+    from sensor_msgs.msg import Imu
+
+    from ._common import INPUT_QOS, SENSOR_QOS
+
+    node = Node("rate_only_relay", namespace=namespace, context=context)
+    pub = node.create_publisher(Imu, topic, SENSOR_QOS)
+
+    def relay(msg: Imu) -> None:
+        msg.linear_acceleration.x = msg.linear_acceleration.y = msg.linear_acceleration.z = 0.0
+        msg.linear_acceleration_covariance[0] = -1.0  # REP 145: not provided
+        pub.publish(msg)
+
+    node.create_subscription(Imu, TRUTH_IMU, relay, INPUT_QOS)
+    return node
 
 
 def run_chains(
@@ -117,9 +150,10 @@ def run_chains(
     for name in options.chains:
         records[name] = ChainRecord(name, _LABELS[name], arw_rad_s_per_sqrt_hz=arw)
     reason = cberb_chain_support()
-    if "cberb" in records and reason:
-        records["cberb"].available = False
-        records["cberb"].reason = reason
+    for name in _CBERB_CHAINS:
+        if name in records and reason:
+            records[name].available = False
+            records[name].reason = reason
 
     context = Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
@@ -131,12 +165,12 @@ def run_chains(
         executor.add_node(node)
         return node
 
-    def kwargs(namespace: str, params: Mapping[str, Any]) -> dict[str, Any]:
+    def kwargs(namespace: str, params: Mapping[str, Any], truth: str = TRUTH_IMU) -> dict[str, Any]:
         return {
             "context": context,
             "namespace": namespace,
             "parameter_overrides": [Parameter(k, value=v) for k, v in params.items()],
-            "cli_args": ["--ros-args", "-r", f"truth/imu:={TRUTH_IMU}"],
+            "cli_args": ["--ros-args", "-r", f"truth/imu:={truth}"],
         }
 
     live = [n for n in options.chains if records[n].available]
@@ -197,8 +231,16 @@ def run_chains(
                     "publish_rate": options.rate_hz,
                     "seed": options.seed,
                 }
-                add(GyroSimNode(**kwargs(ns, params)))
-                records[name].gyro = {"arw_rad_s_per_sqrt_hz": arw, "settings": params}
+                source = TRUTH_IMU
+                if name == "cberb_no_g":
+                    source = f"{ns}/truth/imu_rate_only"
+                    add(_rate_only_relay(context, ns, source))
+                add(GyroSimNode(**kwargs(ns, params, source)))
+                records[name].gyro = {
+                    "arw_rad_s_per_sqrt_hz": arw,
+                    "settings": params,
+                    "acceleration_input": name == "cberb",
+                }
             filters[name] = add(AhrsFilterNode(**kwargs(ns, {"gain": options.gain})))
         recorder = add(Node("cberb_ahrs_recorder", context=context))
         truth_stamps: list[int] = []

@@ -13,7 +13,7 @@ from cberb_ros.cli import main
         (["--gaussian", "stddev=-1"], "stddev=-1"),
         (["--gaussian", "colour=3"], "NAME one of stddev"),
         (["--gaussian", "bias_mean=x"], "not a number"),
-        (["--chains", "cberb,imaginary"], "cberb, gaussian, ideal"),
+        (["--chains", "cberb,imaginary"], "cberb, cberb_no_g, gaussian, ideal"),
         (["--duration-s", "0"], "--duration-s"),
         (["--set", "no_such_setting=1"], "no_such_setting"),
     ],
