@@ -138,6 +138,7 @@ def print_comparison(comparison: Comparison) -> None:
         ]
         rows.append([f"predicted {key.removesuffix('_rad')}", *cells])
     for key, label in (
+        ("static_mean_rad_s", "gyro error at rest x y z (deg/s)"),
         ("mean_rad_s", "gyro error mean x y z (deg/s)"),
         ("std_rad_s", "gyro error std x y z (deg/s)"),
     ):
@@ -148,6 +149,14 @@ def print_comparison(comparison: Comparison) -> None:
             for n in names
         ]
         rows.append([label, *cells])
+    if any("predicted_rest_error_rad_s" in results[n].record.gyro for n in names):
+        cells = [
+            " ".join(f"{math.degrees(v):.2g}" for v in results[n].record.gyro[key])
+            if (key := "predicted_rest_error_rad_s") in results[n].record.gyro
+            else "-"
+            for n in names
+        ]
+        rows.append(["predicted |gyro error| at rest (deg/s)", *cells])
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     for r in rows:
         print("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip())

@@ -30,7 +30,7 @@ import numpy as np
 
 from ..interfaces import NS_PER_S, TRUTH_IMU
 from ..model.errors import CberbError, ParameterError
-from ..robot.baseline import cberb_arw_rad_s_per_sqrt_hz
+from ..robot.baseline import cberb_arw_rad_s_per_sqrt_hz, cberb_rest_error_rad_s
 from ..robot.comparison import ChainRecord, Comparison, compare
 from ..robot.gaussian_imu import GaussianGyroNoise
 from ..sensor.settings import defaults as gyro_defaults
@@ -236,10 +236,17 @@ def run_chains(
                     source = f"{ns}/truth/imu_rate_only"
                     add(_rate_only_relay(context, ns, source))
                 add(GyroSimNode(**kwargs(ns, params, source)))
+                at_rest = truth.trajectory.at([0.0]).specific_force_m_s2[0]
                 records[name].gyro = {
                     "arw_rad_s_per_sqrt_hz": arw,
                     "settings": params,
                     "acceleration_input": name == "cberb",
+                    # |rate error| at the static start: the acceleration's dead band
+                    "predicted_rest_error_rad_s": (
+                        cberb_rest_error_rad_s(at_rest, gyro_values)
+                        if name == "cberb"
+                        else [0.0, 0.0, 0.0]
+                    ),
                 }
             filters[name] = add(AhrsFilterNode(**kwargs(ns, {"gain": options.gain})))
         recorder = add(Node("cberb_ahrs_recorder", context=context))

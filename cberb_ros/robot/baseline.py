@@ -19,20 +19,48 @@ from ..sensor.settings import defaults, noise_from, operating_point_from, temper
 from ..sensor.settings import thermal_from as _thermal_from
 from .gaussian_imu import ADIS16448_BIAS, GaussianGyroNoise, stddev_for_arw
 
-__all__ = ["cberb_arw_rad_s_per_sqrt_hz", "matched_gaussian_noise"]
+__all__ = ["cberb_arw_rad_s_per_sqrt_hz", "cberb_rest_error_rad_s", "matched_gaussian_noise"]
 
 
-def cberb_arw_rad_s_per_sqrt_hz(values: Mapping[str, Any] | None = None) -> float:
-    """The CBERB gyro's angle random walk at these gyro_sim settings (defaults: None)."""
+def _budget(values: Mapping[str, Any] | None) -> Any:
     v = dict(defaults())
     v.update(values or {})
-    b = budget(
+    v["sensitive_axis"] = "x"  # the budget of one device; each gyro is one (the spread aside)
+    return budget(
         operating_point_from(v),
         noise_from(v),
         thermal=_thermal_from(v),
         temperature=temperature_from(v),
     )
-    return b.arw_rad_s_per_sqrt_hz
+
+
+def cberb_rest_error_rad_s(
+    specific_force_m_s2: Any, values: Mapping[str, Any] | None = None
+) -> list[float]:
+    """Each gyro's rate error at rest under a specific force (sensor frame), rad/s.
+
+    At zero rate near mode matching the FM gyro reads the split the acceleration reopens:
+    the budget's dead band per device axis (``g_dead_band_rad_s_per_m_s2``) times the force's
+    component on that axis. Gyro x has its (axial, sense, drive) axes on (x, y, z), gyro y
+    on (y, z, x), gyro z on (z, x, y). The dead band is V-shaped, not linear: where a force
+    loads more than one device axis their shares add here, an upper bound.
+    """
+    dead_band = _budget(values).acceleration["g_dead_band_rad_s_per_m_s2"]
+    f = [float(c) for c in specific_force_m_s2]
+    out = []
+    for i in range(3):
+        axial, sense, drive = i, (i + 1) % 3, (i + 2) % 3
+        out.append(
+            dead_band["axial"] * abs(f[axial])
+            + dead_band["sense"] * abs(f[sense])
+            + dead_band["drive"] * abs(f[drive])
+        )
+    return out
+
+
+def cberb_arw_rad_s_per_sqrt_hz(values: Mapping[str, Any] | None = None) -> float:
+    """The CBERB gyro's angle random walk at these gyro_sim settings (defaults: None)."""
+    return float(_budget(values).arw_rad_s_per_sqrt_hz)
 
 
 def matched_gaussian_noise(
