@@ -7,7 +7,9 @@ the child frame), or from a built-in profile until the first message. Publishes
 ``modal_frequencies`` (x lower Hz, y upper Hz, z whirl sign of the lower mode),
 ``imu/data_raw`` (sensor_msgs/Imu, the simulator's own FM rate estimate on the sensitive
 axis), ``spin_rate_applied`` (the rate the model applied, same stamp), ``imu/temperature``
-and ``/diagnostics``. See docs/nodes.md.
+and ``/diagnostics``. With ``sensitive_axis`` xyz it runs three gyros
+(``sensor.three_axis``) on the whole rate vector and publishes ``modal_frequencies/x``,
+``/y``, ``/z`` and all three rates in one Imu. See docs/nodes.md.
 """
 
 from __future__ import annotations
@@ -24,18 +26,22 @@ from sensor_msgs.msg import Imu, Temperature
 from ..bags.cdr import imu_motion
 from ..bags.errors import BagError
 from ..interfaces import (
+    AXES,
     GYRO_STATUS_SUFFIX,
     NS_PER_S,
     RATE_INPUTS,
+    THREE_AXES,
+    UNMEASURED_VARIANCE,
     celsius_to_kelvin,
     kelvin_to_celsius,
     period_ns,
     status_name,
 )
-from ..sensor.diagnostics import diagnose, error_budget_values, gyro_sim_values
+from ..sensor.diagnostics import diagnose, diagnose_axes, error_budget_values, gyro_sim_values
 from ..sensor.measurement import FmGyroSimulator, Sample
 from ..sensor.profiles import RateProfile
 from ..sensor.settings import GYRO_SIM, PROFILE_NAMES
+from ..sensor.three_axis import ThreeAxisGyro, ThreeAxisSample
 from ..sensor.truth import Vector3, applied_vector, finite, rates_on_axes
 from ._common import (
     COMMAND_QOS,
@@ -72,8 +78,19 @@ class GyroSimNode(ConfiguredNode):
             seed=int(cfg["seed"]),
             thermal=self.thermal,
             temperature=self.temperature,
-            sensitive_axis=str(cfg["sensitive_axis"]),
+            # Under xyz this one-axis model is unused (the unit runs); any axis builds it.
+            sensitive_axis=AXES[0] if self.axes is not None else str(cfg["sensitive_axis"]),
         )
+        self._unit: ThreeAxisGyro | None = None
+        if self.axes is not None:
+            self._unit = ThreeAxisGyro(
+                self.axes,
+                self.noise,
+                sample_rate_hz=NS_PER_S / self._period,
+                seed=int(cfg["seed"]),
+                thermal=self.thermal,
+                temperature=self.temperature,
+            )
         self._temp = Temperature()
         self._temp.header.frame_id = str(cfg["frame_id"])
         self._temp.variance = self.temperature.temperature_sensor_noise_k**2
@@ -88,6 +105,7 @@ class GyroSimNode(ConfiguredNode):
 
         # The rate the input asks for on the sensitive axis (command, or truth component).
         self._command = 0.0
+        self._command_xyz = (0.0, 0.0, 0.0)  # the whole command (the three-axis unit's)
         self._have_command = False
         # Truth inputs: the latest valid message, held until the next (zero-order hold).
         self._truth_xyz: Vector3 | None = None
@@ -108,6 +126,9 @@ class GyroSimNode(ConfiguredNode):
         self._totals = {"dropped": 0, "invalid": 0, "clamped": 0, "published": 0, "resyncs": 0}
 
         self._pub_freq = self.create_publisher(Vector3Stamped, "modal_frequencies", SENSOR_QOS)
+        self._freq_axes: tuple[Vector3Stamped, ...] = ()
+        if self._unit is not None:
+            self._init_axes(str(cfg["frame_id"]))
         self._pub_imu = self.create_publisher(Imu, "imu/data_raw", SENSOR_QOS)
         self._pub_temp = self.create_publisher(Temperature, "imu/temperature", SENSOR_QOS)
         self._pub_applied = self.create_publisher(Vector3Stamped, "spin_rate_applied", SENSOR_QOS)
@@ -147,11 +168,19 @@ class GyroSimNode(ConfiguredNode):
         self._sim.retune(
             op=derived.get("op"), noise=derived.get("noise"), temperature=derived.get("temperature")
         )
+        if self._unit is not None:
+            self._unit.retune(
+                setup=derived.get("axes"),
+                noise=derived.get("noise"),
+                temperature=derived.get("temperature"),
+            )
         if "temperature" in derived:
             self._temp.variance = self.temperature.temperature_sensor_noise_k**2
         if "publish_rate" in changed:
             self._period = period_ns(float(cfg["publish_rate"]))
             self._sim.retune(sample_rate_hz=NS_PER_S / self._period)
+            if self._unit is not None:
+                self._unit.retune(sample_rate_hz=NS_PER_S / self._period)
             self.destroy_timer(self._timer)
             # The next sample keeps its time; only the spacing after it changes.
             self._timer = self.create_timer(self._period / NS_PER_S, self._tick)
@@ -166,6 +195,8 @@ class GyroSimNode(ConfiguredNode):
             self._imu = ImuTemplate(str(cfg["frame_id"]), self._axis)
             self._freq.header.frame_id = str(cfg["frame_id"])
             self._temp.header.frame_id = str(cfg["frame_id"])
+            for f in self._freq_axes:
+                f.header.frame_id = str(cfg["frame_id"])
             self._applied.header.frame_id = str(cfg["frame_id"])
             if self._truth_xyz is not None:
                 self._command = rates_on_axes(self._truth_xyz, self._axis)[0]
@@ -174,6 +205,9 @@ class GyroSimNode(ConfiguredNode):
 
     # Input ---------------------------------------------------------------------------------
     def _on_command(self, msg: Vector3Stamped) -> None:
+        if self._unit is not None:
+            self._on_command_xyz(msg)
+            return
         value = getattr(msg.vector, self._axis)
         if not math.isfinite(value):
             self._counts["dropped"] += 1
@@ -226,6 +260,7 @@ class GyroSimNode(ConfiguredNode):
         self.truth_acceleration_m_s2 = accel
         # The component on the sensitive axis drives the one-axis model.
         self._command = rates_on_axes(rate_xyz, self._axis)[0]
+        self._command_xyz = (float(rate_xyz[0]), float(rate_xyz[1]), float(rate_xyz[2]))
         self._have_command = True
         self._truth_ns = self.get_clock().now().nanoseconds
         self._truth_received += 1
@@ -253,6 +288,8 @@ class GyroSimNode(ConfiguredNode):
             )
             return
         self._sim.set_temperature(kelvin)
+        if self._unit is not None:
+            self._unit.set_temperature(kelvin)
         self._temperature_msgs += 1
 
     def _rate_at(self, stamp_ns: int) -> float:
@@ -291,6 +328,9 @@ class GyroSimNode(ConfiguredNode):
         return min(now_ns, now_ns + int(until) - self._period)
 
     def _publish_sample(self, stamp_ns: int) -> None:
+        if self._unit is not None:
+            self._publish_axes(stamp_ns, self._unit)
+            return
         s = self._sim.step(self._rate_at(stamp_ns), self.truth_acceleration_m_s2)
         stamp = stamp_from_ns(stamp_ns)
         f = self._freq
@@ -330,14 +370,9 @@ class GyroSimNode(ConfiguredNode):
             self._truth_ns = stamp_ns  # a truth input's silence counts from the first sample
         self._last = s
 
-    def _publish_diagnostics(self) -> None:
-        s = self._last
-        rate = s.rate_rad_s if s is not None else self._command
-        if self._have_command or self._profile.kind == "none":
-            source = self._input_topic
-        else:
-            source = f"profile {self._profile.kind}"
-        warnings = []
+    def _truth_watch(self) -> tuple[list[str], float | None]:
+        """A silent truth input's warning (logged once per silence), and the truth's age."""
+        warnings: list[str] = []
         age_s: float | None = None
         if self._input != "command" and self._truth_ns is not None:
             age_s = max(0, self.get_clock().now().nanoseconds - self._truth_ns) / NS_PER_S
@@ -359,6 +394,19 @@ class GyroSimNode(ConfiguredNode):
             self._truth_stale = stale
             if not self._truth_received:
                 age_s = None
+        return warnings, age_s
+
+    def _publish_diagnostics(self) -> None:
+        if self._unit is not None:
+            self._publish_diagnostics_axes(self._unit)
+            return
+        s = self._last
+        rate = s.rate_rad_s if s is not None else self._command
+        if self._have_command or self._profile.kind == "none":
+            source = self._input_topic
+        else:
+            source = f"profile {self._profile.kind}"
+        warnings, age_s = self._truth_watch()
         d = diagnose(
             self.op,
             rate,
@@ -391,6 +439,148 @@ class GyroSimNode(ConfiguredNode):
         )
         for k in self._counts:
             self._counts[k] = 0
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [to_status(d, self._diag_name)]
+        self._pub_diag.publish(msg)
+
+    # The three-axis unit (sensitive_axis xyz) ------------------------------------------------
+    def _init_axes(self, frame_id: str) -> None:
+        self._freq_axes = tuple(Vector3Stamped() for _ in AXES)
+        for f in self._freq_axes:
+            f.header.frame_id = frame_id
+        self._pub_freq_axes = tuple(
+            self.create_publisher(Vector3Stamped, f"modal_frequencies/{a}", SENSOR_QOS)
+            for a in AXES
+        )
+        self._last_axes: ThreeAxisSample | None = None
+        self._invalid_axes = [0, 0, 0]
+
+    def _on_command_xyz(self, msg: Vector3Stamped) -> None:
+        v = msg.vector
+        value = (float(v.x), float(v.y), float(v.z))
+        if not all(math.isfinite(c) for c in value):
+            self._counts["dropped"] += 1
+            self._totals["dropped"] += 1
+            self.get_logger().warning(
+                f"dropped spin_rate_cmd {value!r}: not finite; holding {self._command_xyz!r} rad/s",
+                throttle_duration_sec=_THROTTLE_S,
+            )
+            return
+        self._command_xyz = value
+        self._command = value[0]
+        self._have_command = True
+
+    def _body_rate_at(self, stamp_ns: int) -> tuple[float, float, float]:
+        """The body rate vector: the command, or the profile about every axis."""
+        if self._have_command or self._profile.kind == "none":
+            return self._command_xyz
+        r = self._rate_at(stamp_ns)
+        return (r, r, r)
+
+    def _publish_axes(self, stamp_ns: int, unit: ThreeAxisGyro) -> None:
+        s = unit.step(*self._body_rate_at(stamp_ns), self.truth_acceleration_m_s2)
+        stamp = stamp_from_ns(stamp_ns)
+        t = self._temp
+        t.header.stamp = stamp
+        t.temperature = kelvin_to_celsius(s.temperature_k)
+        self._pub_temp.publish(t)
+        rates = [0.0, 0.0, 0.0]
+        variances = [UNMEASURED_VARIANCE] * 3
+        for i, (g, f, pub) in enumerate(zip(s, self._freq_axes, self._pub_freq_axes, strict=True)):
+            f.header.stamp = stamp
+            f.vector.x = g.lower_hz
+            f.vector.y = g.upper_hz
+            f.vector.z = float(g.whirl)
+            pub.publish(f)
+            if g.valid:
+                rates[i] = g.rate_estimate_rad_s
+                variances[i] = g.rate_variance
+            else:
+                self._invalid_axes[i] += 1
+        valid = [g.valid for g in s]
+        if any(valid):
+            imu = self._imu.fill_axes(
+                stamp, (rates[0], rates[1], rates[2]), (variances[0], variances[1], variances[2])
+            )
+            self._pub_imu.publish(imu)
+            self._totals["published"] += 1
+        a = self._applied
+        a.header.stamp = stamp
+        a.vector.x, a.vector.y, a.vector.z = (g.rate_rad_s for g in s)
+        self._pub_applied.publish(a)
+        if not all(valid):
+            self._counts["invalid"] += 1
+            self._totals["invalid"] += 1
+            bad = ", ".join(a for a, ok in zip(AXES, valid, strict=True) if not ok)
+            self.get_logger().warning(
+                f"no rate produces the frequencies of axis {bad}; its rate is sent as "
+                f"unmeasured (variance {UNMEASURED_VARIANCE:g})",
+                throttle_duration_sec=_THROTTLE_S,
+            )
+        if any(g.clamped for g in s):
+            self._counts["clamped"] += 1
+            self._totals["clamped"] += 1
+            self.get_logger().warning(
+                "command beyond the stable range clamped to "
+                + ", ".join(f"{a}={g.rate_rad_s:.6g}" for a, g in zip(AXES, s, strict=True))
+                + " rad/s",
+                throttle_duration_sec=_THROTTLE_S,
+            )
+        if self._truth_ns is None:
+            self._truth_ns = stamp_ns  # a truth input's silence counts from the first sample
+        self._last_axes = s
+
+    def _publish_diagnostics_axes(self, unit: ThreeAxisGyro) -> None:
+        s = self._last_axes
+        if self._have_command or self._profile.kind == "none":
+            source = self._input_topic
+        else:
+            source = f"profile {self._profile.kind}"
+        warnings, age_s = self._truth_watch()
+        per_axis = [
+            diagnose(
+                op,
+                s[i].rate_rad_s if s is not None else 0.0,
+                noise=self.noise,
+                mode_match=bool(self.config["mode_match"]),
+                clamped=s is not None and s[i].clamped and self._counts["clamped"] > 0,
+                dropped_commands=self._counts["dropped"] if i == 0 else 0,  # the unit's input
+                invalid_estimates=self._invalid_axes[i],
+                warnings=warnings if i == 0 else (),
+            )
+            for i, op in enumerate(unit.setup.ops)
+        ]
+        d = diagnose_axes(
+            per_axis,
+            unit.setup,
+            estimates_rad_s=None if s is None else tuple(g.rate_estimate_rad_s for g in s),
+            extra=gyro_sim_values(
+                rate_source=source,
+                command_rad_s=self._command,
+                estimate_rad_s=s.x.rate_estimate_rad_s if s else None,
+                sensitive_axis=THREE_AXES,
+                frame_id=str(self.config["frame_id"]),
+                publish_rate_hz=NS_PER_S / self._period,
+                published=self._totals["published"],
+                dropped_total=self._totals["dropped"],
+                invalid_total=self._totals["invalid"],
+                clamped_total=self._totals["clamped"],
+                resyncs=self._totals["resyncs"],
+                temperature_k=s.temperature_k if s else None,
+                rate_input=self._input,
+                truth_timeout_s=float(self.config["truth_timeout_s"]),
+                truth_received=self._truth_received,
+                truth_age_s=age_s,
+                dropped_truth_total=self._truth_dropped,
+            )
+            + list(
+                error_budget_values(unit.setup.ops[0], self.noise, self.thermal, self.temperature)
+            ),
+        )
+        for k in self._counts:
+            self._counts[k] = 0
+        self._invalid_axes = [0, 0, 0]
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.status = [to_status(d, self._diag_name)]

@@ -61,6 +61,11 @@ class _ReadOnly(Generic[_T]):
         raise AttributeError(f"{self._private[1:]} is read-only; use retune()")
 
 
+def _child(seq: np.random.SeedSequence, key: int) -> np.random.SeedSequence:
+    """Child ``key`` of a SeedSequence, without counting it as spawned (reproducible)."""
+    return np.random.SeedSequence(seq.entropy, spawn_key=(*seq.spawn_key, key))
+
+
 def _via_celsius(temperature_k: Any) -> Any:
     """The sensed temperature as rate_estimator reads it back from sensor_msgs/Temperature
     (degrees Celsius): the same float, so both invert at the same temperature."""
@@ -149,7 +154,9 @@ class FmGyroSimulator:
         op: operating point.
         noise: error sources; ``NoiseSettings(enabled=False)`` is the ideal sensor.
         sample_rate_hz: sample rate, Hz.
-        seed: seed of the random streams (None: fresh entropy).
+        seed: seed of the random streams (None: fresh entropy). A SeedSequence (one gyro
+            of a three-axis unit, ``three_axis.axis_seed``) seeds the trackers from its
+            child 0 and the error sources from its child 1.
         thermal: the material's temperature coefficients.
         temperature: the device's temperature, its sensor, compensation, tracking.
         sensitive_axis: the sensor-frame axis (x, y, z) of the device's beam and spin axis;
@@ -164,7 +171,7 @@ class FmGyroSimulator:
         noise: NoiseSettings | None = None,
         *,
         sample_rate_hz: float = 200.0,
-        seed: int | None = 0,
+        seed: int | np.random.SeedSequence | None = 0,
         thermal: ThermalProperties = SILICON,
         temperature: TemperatureSettings | None = None,
         sensitive_axis: str = "x",
@@ -175,10 +182,16 @@ class FmGyroSimulator:
         self._acc_const = _check_acceleration(acceleration_m_s2)
         self._acc_model: AccelerationModel | None = None
         self._acc_seen = acceleration_m_s2 is not None
-        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+        error_seed: int | np.random.SeedSequence | None = None
+        if isinstance(seed, np.random.SeedSequence):
+            tracker_seed: int | np.random.SeedSequence | None = _child(seed, 0)
+            error_seed = _child(seed, 1)
+        elif seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
             raise ParameterError(f"seed={seed!r}; allowed: an integer >= 0 or None")
-        self._seed = seed
-        self._rng = np.random.default_rng(seed)
+        else:
+            tracker_seed = error_seed = seed
+        self._seed = error_seed
+        self._rng = np.random.default_rng(tracker_seed)
         self._buffer = np.empty((0, _COLUMNS))
         self._pos = 0
         # Tracker states: signal (None: lock on the next sample), noise, drift.
@@ -354,6 +367,7 @@ class FmGyroSimulator:
         self,
         rate_rad_s: float,
         acceleration_m_s2: tuple[float, float, float] | None = None,
+        sensed_k: float | None = None,
     ) -> Sample:
         """One sample at this rate (rad/s); cheap when the rate repeats.
 
@@ -363,6 +377,8 @@ class FmGyroSimulator:
         The predicted variance is refreshed by ``VarianceCache``'s rule (when |rate| has moved
         by more than 0.1 % since it was last computed), so it may differ from ``simulate``'s
         by about that much; frequencies, whirl and estimate are the same bit for bit.
+        ``sensed_k`` replaces this gyro's own temperature-sensor reading (a three-axis unit
+        has one sensor); its own sensor noise is still drawn, so the stream is unchanged.
         """
         rate = float(rate_rad_s)
         if rate != self._last_rate:
@@ -410,7 +426,7 @@ class FmGyroSimulator:
         temp = self._t_base + self._temperature.temperature_rate_k_per_s * (
             (k - self._t_k0) / self._fs
         )
-        sensed = _via_celsius(temp + tn)
+        sensed = _via_celsius(temp + tn) if sensed_k is None else sensed_k
         if self._perturbed or shift is not None:
             pair = self._perturbed_pair(applied, dvs, dvd, temp, shift)
             if pair is not None:
@@ -467,13 +483,17 @@ class FmGyroSimulator:
         return frequency_pair_scalar(self._op.coefficients, self._op.time_ref_s, rate, kp, kq)
 
     def simulate(
-        self, rate_rad_s: ArrayLike, acceleration_m_s2: ArrayLike | None = None
+        self,
+        rate_rad_s: ArrayLike,
+        acceleration_m_s2: ArrayLike | None = None,
+        sensed_k: NDArray[np.float64] | None = None,
     ) -> Measurement:
         """Samples at every rate of a 1-D array (one per sample period), vectorised.
 
         Continues from the simulator's state, so consecutive calls (and ``step`` calls in
         between) form one record. ``acceleration_m_s2``: (n, 3) specific forces (x, y, z),
         m/s^2, one per sample, or one (3,) for all; None takes the constant one.
+        ``sensed_k``: as for ``step``, one per sample.
         """
         rate_in = np.atleast_1d(np.asarray(rate_rad_s, dtype=float))
         if rate_in.ndim != 1:
@@ -503,7 +523,7 @@ class FmGyroSimulator:
             temp = self._t_base + self._temperature.temperature_rate_k_per_s * (
                 (ks - self._t_k0) / self._fs
             )
-            sensed = _via_celsius(temp + tn)
+            sensed = _via_celsius(temp + tn) if sensed_k is None else sensed_k
             if self._perturbed or shift is not None:
                 f_lo, f_hi = self._perturbed_pairs(rate, dvs, dvd, temp, f_lo, f_hi, shift)
         if n == 0 or not noisy:

@@ -600,3 +600,204 @@ def test_compensated_estimator_matches_gyro_sim_under_a_ramp(ros: Ros) -> None:
     same = sum(a == b for a, b in pairs)
     # A sample whose temperature arrives after its frequencies uses the one before.
     assert same >= 0.9 * len(pairs)
+
+
+# The three-axis unit -------------------------------------------------------------------------
+_XYZ = {"sensitive_axis": "xyz", "device_spread": 0.002, "seed": 3, "publish_rate": 200.0}
+
+
+def _rates(m: Imu) -> tuple[float, float, float]:
+    v = m.angular_velocity
+    return (v.x, v.y, v.z)
+
+
+def test_xyz_imu_carries_three_rates_and_rate_estimator_reproduces_it(ros: Ros) -> None:
+    """Three gyros, each its own device: one Imu with three rates and three variances, and
+    rate_estimator, set to the same axes, seed and spread, gives the same rates bit for bit."""
+    sim = ros.gyro_sim(**_XYZ, misalignment_std_rad=1e-3)
+    ros.rate_estimator(sensitive_axis="xyz", device_spread=0.002, seed=3)
+    imu = ros.collect(Imu, "imu/data_raw")
+    est = ros.collect(Imu, "rate_estimate")
+    freq = {a: ros.collect(Vector3Stamped, f"modal_frequencies/{a}") for a in "xyz"}
+    diag = ros.collect(DiagnosticArray, "/diagnostics")
+    ros.command(1.0, -2.0, 3.0)
+    assert ros.spin_until(lambda: len(est) > 200 and len(imu) > 200, 20.0)
+    m = imu[-1]
+    cov = list(m.angular_velocity_covariance)
+    assert all(0.0 < cov[4 * i] < 1e-2 for i in range(3))
+    assert cov[0] != cov[4] != cov[8]  # each gyro its own device, hence its own variance
+    assert _rates(m) == pytest.approx((1.0, -2.0, 3.0), abs=0.05)
+    assert all(len(freq[a]) > 100 for a in "xyz")
+    by_stamp = {_stamp_ns(m): _rates(m) for m in imu}
+    pairs = [(by_stamp[_stamp_ns(e)], _rates(e)) for e in est if _stamp_ns(e) in by_stamp]
+    assert len(pairs) > 150
+    assert all(a == b for a, b in pairs)
+    # Diagnostics per axis: each gyro's own matched drive bias, pull-in and misalignment.
+    gs = f"{ros.ns}/gyro_sim: CBERB FM gyroscope"
+    assert ros.spin_until(lambda: _status(diag, gs) is not None, 5.0)
+    values = {k.key: k.value for k in _status(diag, gs).values}
+    setup = sim.axes
+    assert setup is not None
+    for i, a in enumerate("xyz"):
+        assert float(values[f"{a}.vdc_drive_v"]) == pytest.approx(setup.ops[i].vdc_drive, rel=1e-8)
+        assert float(values[f"{a}.pull_in_sense_v"]) == pytest.approx(
+            setup.ops[i].sense.pull_in_v, rel=1e-8
+        )
+        angles = [float(v) for v in values[f"{a}.misalignment_rad"].split(",")]
+        assert angles == pytest.approx(setup.angles_rad(i), rel=1e-8)
+    drives = {values[f"{a}.vdc_drive_v"] for a in "xyz"}
+    assert len(drives) == 3
+
+
+def test_xyz_refusals_name_the_axis(ros: Ros) -> None:
+    """A drawn device that cannot run is refused at start-up naming its axis; a live change
+    between one axis and xyz is refused with the reason, the node keeps running."""
+    with pytest.raises(StartupError, match=r"axis [xyz] \(device_spread=0.05, seed=1\)"):
+        ros.gyro_sim(sensitive_axis="xyz", device_spread=0.05, seed=1)
+    ros.gyro_sim(publish_rate=50.0)
+    (r,) = ros.set_params(f"{ros.ns}/gyro_sim", sensitive_axis="xyz")
+    assert not r.successful and "start-up" in r.reason
+    (r,) = ros.set_params(f"{ros.ns}/gyro_sim", sensitive_axis="y")
+    assert r.successful
+
+
+def test_xyz_gyro_sim_is_cberb_simulate_bit_for_bit(ros: Ros, tmp_path: Any) -> None:
+    """For one seed the running node's three frequency streams and its Imu are the bag
+    `cberb simulate` writes for the same settings, sample for sample."""
+    from cberb_ros.bags import BagReader, decode_imu, decode_vector3_stamped
+    from cberb_ros.bags.config import GyroConfig
+    from cberb_ros.bags.simulate import simulate_bag
+    from cberb_ros.interfaces import IMU_DATA_RAW, axis_frequencies_topic
+
+    params = {
+        **_XYZ,
+        "misalignment_std_rad": 1e-3,
+        "profile": "sine",
+        "profile_amplitude": 2.0,
+        "profile_period": 1.5,
+    }
+    ros.gyro_sim(**params)
+    freq = {a: ros.collect(Vector3Stamped, f"modal_frequencies/{a}") for a in "xyz"}
+    imu = ros.collect(Imu, "imu/data_raw")
+    assert ros.spin_until(lambda: all(len(freq[a]) > 150 for a in "xyz") and len(imu) > 150, 20.0)
+    config = GyroConfig.from_parameters(params, source="simulate")
+    simulate_bag(tmp_path / "b", config, duration_s=20.0)
+    with BagReader(tmp_path / "b") as reader:
+        raw = reader.read_messages()
+    period = 5_000_000
+    for a in "xyz":
+        bag = decode_vector3_stamped(raw[axis_frequencies_topic(a)].payloads).xyz
+        got = np.array([(m.vector.x, m.vector.y, m.vector.z) for m in freq[a]])
+        stamps = np.array([_stamp_ns(m) for m in freq[a]])
+        k0 = int(np.flatnonzero(bag[:, 0] == got[0, 0])[0])
+        k = k0 + (stamps - stamps[0]) // period
+        np.testing.assert_array_equal(bag[k], got)
+    sim_imu = decode_imu(raw[IMU_DATA_RAW].payloads)
+    x = freq["x"]
+    k0 = int(
+        np.flatnonzero(
+            decode_vector3_stamped(raw[axis_frequencies_topic("x")].payloads).xyz[:, 0]
+            == x[0].vector.x
+        )[0]
+    )
+    t0 = _stamp_ns(x[0]) - k0 * period  # the node's first sample
+    rel = (np.array([_stamp_ns(m) for m in imu]) - t0) // period
+    np.testing.assert_array_equal(
+        sim_imu.angular_velocity_rad_s[rel], np.array([_rates(m) for m in imu])
+    )
+
+
+def test_xyz_compensated_estimator_matches_gyro_sim_under_a_ramp(ros: Ros) -> None:
+    """With compensation every gyro inverts at the unit's one sensed temperature, and
+    rate_estimator pairs each axis' frequencies with the temperature of their stamp."""
+    ros.gyro_sim(
+        **_XYZ,
+        noise=True,
+        temperature_rate_k_per_s=0.5,
+        temperature_compensation=True,
+        profile="constant",
+        profile_amplitude=20.0,
+    )
+    ros.rate_estimator(
+        sensitive_axis="xyz", device_spread=0.002, seed=3, temperature_compensation=True
+    )
+    imu = ros.collect(Imu, "imu/data_raw")
+    est = ros.collect(Imu, "rate_estimate")
+    diag = ros.collect(DiagnosticArray, "/diagnostics")
+    assert ros.spin_until(lambda: len(est) > 150 and len(imu) > 150, 20.0)
+    by_stamp = {_stamp_ns(m): _rates(m) for m in imu}
+    pairs = [(by_stamp[_stamp_ns(e)], _rates(e)) for e in est if _stamp_ns(e) in by_stamp]
+    assert len(pairs) > 100
+    assert all(abs(r - 20.0) < 0.5 for r in pairs[-1][0])
+    same = sum(a == b for a, b in pairs)
+    assert same >= 0.9 * len(pairs)  # a late temperature: the one before is used
+    name = f"{ros.ns}/rate_estimator: CBERB rate estimator"
+    assert ros.spin_until(lambda: _status(diag, name) is not None, 5.0)
+    values = {k.key: k.value for k in _status(diag, name).values}
+    assert float(values["z.rate_estimate_rad_s"]) == pytest.approx(20.0, abs=0.5)
+    assert values["sensitive_axis"] == "xyz" and "z.misalignment_rad" not in values
+
+
+def test_xyz_live_bias_change_rematches_every_gyro_and_the_estimator_follows(ros: Ros) -> None:
+    """A new sense bias gives each gyro its own new matched drive bias; rate_estimator
+    follows it and keeps reproducing the Imu; a bias beyond one gyro's pull-in is refused
+    naming that gyro, and the unit keeps running."""
+    # Small carrier amplitudes: near pull-in the amplitude limit would refuse first.
+    sim = ros.gyro_sim(**_XYZ, amplitude_sense_m=1e-9, amplitude_drive_m=1e-9)
+    est_node = ros.rate_estimator(sensitive_axis="xyz", device_spread=0.002, seed=3)
+    imu = ros.collect(Imu, "imu/data_raw")
+    est = ros.collect(Imu, "rate_estimate")
+    ros.command(0.5, 1.0, -1.5)
+    assert ros.spin_until(lambda: len(est) > 20, 20.0)
+    before = sim.axes
+    assert before is not None
+    (r,) = ros.set_params(f"{ros.ns}/gyro_sim", vdc_sense=6.0)
+    assert r.successful, r.reason
+    assert ros.spin_until(lambda: est_node.get_parameter("vdc_sense").value == 6.0)
+    after = sim.axes
+    assert after is not None and est_node.axes == after
+    for b, a in zip(before.ops, after.ops, strict=True):
+        assert a.vdc_sense == 6.0 and a.vdc_drive != b.vdc_drive
+    n0 = len(est)
+    assert ros.spin_until(lambda: len(est) > n0 + 40, 10.0)
+    by_stamp = {_stamp_ns(m): _rates(m) for m in imu}
+    late = [(by_stamp[_stamp_ns(e)], _rates(e)) for e in est[n0:] if _stamp_ns(e) in by_stamp]
+    assert len(late) > 20 and all(a == b for a, b in late)
+    # 34.1 V: below the nominal pull-in (34.31 V), beyond the z gyro's (34.04 V).
+    r = ros.set_params_atomically(f"{ros.ns}/gyro_sim", vdc_sense=34.1, mode_match=False)
+    assert not r.successful and "axis z" in r.reason and "pull-in" in r.reason
+    assert sim.get_parameter("vdc_sense").value == 6.0
+    n1 = len(imu)
+    assert ros.spin_until(lambda: len(imu) > n1 + 10, 5.0)
+
+
+def test_xyz_driven_by_a_truth_imu(ros: Ros) -> None:
+    """input=imu: the unit takes the truth's whole angular velocity (and its specific force,
+    each gyro in its own frame); spin_rate_applied carries what each gyro applied."""
+    angles = (1e-3, 0.0, 0.0, 0.0, 0.0, 0.0)
+    sim = ros.gyro_sim(**_XYZ, noise=False, input="imu", misalignment_rad=angles)
+    truth = ros.probe.create_publisher(Imu, "truth/imu", 10)
+    imu = ros.collect(Imu, "imu/data_raw")
+    applied = ros.collect(Vector3Stamped, "spin_rate_applied")
+    msg = Imu()
+    msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z = 1.0, -2.0, 3.0
+    msg.linear_acceleration.z = 9.81
+    ros.probe.create_timer(0.02, lambda: truth.publish(msg))
+    assert ros.spin_until(
+        lambda: bool(imu) and abs(imu[-1].angular_velocity.z - 3.0) < 0.01 and len(applied) > 5,
+        20.0,
+    )
+    a = applied[-1].vector
+    # Gyro x sees 1e-3 of the y rate (its misalignment), the others the body rate.
+    assert (a.x, a.y, a.z) == (1.0 + 1e-3 * -2.0, -2.0, 3.0)
+    assert sim.truth_acceleration_m_s2 == (0.0, 0.0, 9.81)
+    # The ideal unit under 1 g: each gyro's estimate is the model's at its applied rate and
+    # the specific force in its own frame.
+    from cberb_ros.sensor.noise import NoiseSettings
+    from cberb_ros.sensor.three_axis import ThreeAxisGyro
+
+    assert sim.axes is not None
+    model = ThreeAxisGyro(sim.axes, NoiseSettings(enabled=False), sample_rate_hz=200.0, seed=3)
+    s = model.step(1.0, -2.0, 3.0, (0.0, 0.0, 9.81))
+    assert _rates(imu[-1]) == tuple(g.rate_estimate_rad_s for g in s)
+    assert s.z.rate_estimate_rad_s != 3.0  # the force moved it
