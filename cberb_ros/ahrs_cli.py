@@ -187,9 +187,9 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--rate-hz",
         type=positive_float,
-        default=200.0,
+        default=100.0,
         metavar="HZ",
-        help="truth and gyro rate, Hz (200)",
+        help="truth and gyro rate, Hz (100: every chain shares one executor)",
     )
     p.add_argument(
         "--gain",

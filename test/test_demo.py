@@ -58,6 +58,9 @@ def test_demo_runs_live_nodes_records_and_compares(tmp_path: Path) -> None:
         assert chain["available"] is True, chain
         assert chain["counts"]["published"] >= 0.9 * 3.0 * ahrs["rate_hz"]
         assert chain["summary"]["attitude_rms_rad"] < 0.1  # 6 deg: gross errors only
+    # The CBERB chain ran too; at rest its x gyro reads gravity's dead band (cberb budget).
     cberb = ahrs["chains"]["cberb"]
-    assert cberb["available"] is True or cberb["reason"]
+    assert cberb["available"] is True, cberb
+    rest = cberb["gyro_error"]["static_mean_rad_s"][0]
+    assert abs(abs(rest) / cberb["gyro"]["predicted_rest_error_rad_s"][0] - 1) < 0.1
     assert Path(ahrs["plot"]).stat().st_size > 10_000

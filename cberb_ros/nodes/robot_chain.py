@@ -55,6 +55,10 @@ _LABELS = {
 }
 _CBERB_CHAINS = ("cberb", "cberb_no_g")
 _SPIN_S = 0.02
+# Every chain's nodes share one executor (one Python thread): at 100 Hz four chains keep up
+# on a loaded two-core machine; at 200 Hz the three-axis gyro_sims' ticks ran late, and a
+# late tick back-fills its samples with the truth it holds (gaps, rate errors in turns).
+DEFAULT_RATE_HZ = 100.0
 
 
 class RunError(CberbError, RuntimeError):
@@ -91,7 +95,7 @@ class ChainOptions:
     """
 
     duration_s: float = 60.0
-    rate_hz: float = 200.0
+    rate_hz: float = DEFAULT_RATE_HZ
     gain: float = 0.5
     chains: tuple[str, ...] = DEFAULT_CHAINS
     seed: int = 0
@@ -129,7 +133,7 @@ def run_chains(
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
         from rclpy.parameter import Parameter
-        from rclpy.qos import qos_profile_sensor_data
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         from rclpy.signals import SignalHandlerOptions
         from sensor_msgs.msg import Imu
 
@@ -138,6 +142,12 @@ def run_chains(
         from ._gyro_sim_node import GyroSimNode
         from ._robot_common import quaternion_of, stamp_ns_of, vector_of
         from ._truth_imu_node import TruthImuNode
+
+        # The recorder must not lose what it scores: reliable and deep (the publishers are
+        # reliable); the filters themselves take the gyro with SensorDataQoS.
+        _RECORD_QOS = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=2000, reliability=ReliabilityPolicy.RELIABLE
+        )
     except ImportError as exc:
         raise RunError(f"`cberb ahrs` needs rclpy ({exc}); run `make setup` first") from None
     from ..robot.baseline import matched_gaussian_noise
@@ -259,7 +269,7 @@ def run_chains(
             truth_q.append(quaternion_of(msg.orientation))
             truth_w.append(vector_of(msg.angular_velocity))
 
-        recorder.create_subscription(Imu, TRUTH_IMU, on_truth, qos_profile_sensor_data)
+        recorder.create_subscription(Imu, TRUTH_IMU, on_truth, _RECORD_QOS)
         for name in live:
             rec = records[name]
 
@@ -271,12 +281,8 @@ def run_chains(
                 rec.gyro_stamp_ns.append(stamp_ns_of(msg))
                 rec.gyro_rate_rad_s.append(vector_of(msg.angular_velocity))
 
-            recorder.create_subscription(
-                Imu, f"/{name}/imu/data", on_estimate, qos_profile_sensor_data
-            )
-            recorder.create_subscription(
-                Imu, f"/{name}/imu/data_raw", on_gyro, qos_profile_sensor_data
-            )
+            recorder.create_subscription(Imu, f"/{name}/imu/data", on_estimate, _RECORD_QOS)
+            recorder.create_subscription(Imu, f"/{name}/imu/data_raw", on_gyro, _RECORD_QOS)
 
         def spin_until(done: Callable[[], bool], timeout_s: float) -> bool:
             deadline = time.monotonic() + timeout_s

@@ -28,7 +28,7 @@ from rclpy.node import Node  # noqa: E402
 from rclpy.qos import qos_profile_sensor_data  # noqa: E402
 from sensor_msgs.msg import Imu  # noqa: E402
 
-from cberb_ros.nodes.robot_chain import ChainOptions, cberb_chain_support, run_chains  # noqa: E402
+from cberb_ros.nodes.robot_chain import CHAINS, ChainOptions, run_chains  # noqa: E402
 from cberb_ros.robot.metrics import attitude_errors  # noqa: E402
 from cberb_ros.robot.trajectory import STANDARD_GRAVITY_M_S2  # noqa: E402
 
@@ -46,7 +46,7 @@ def _domain(offset: int = 0) -> int:
 
 @pytest.fixture(scope="module")
 def chains() -> object:
-    options = ChainOptions(duration_s=DURATION_S, chains=("cberb", "gaussian", "ideal"))
+    options = ChainOptions(duration_s=DURATION_S, chains=CHAINS)
     return run_chains(options)
 
 
@@ -63,6 +63,7 @@ def test_truth_messages_carry_the_closed_form(chains: object) -> None:
 
 def test_each_chain_publishes_every_sample_with_finite_errors(chains: object) -> None:
     c = chains
+    assert set(c.results) == set(CHAINS), c.missing  # every chain ran (the CBERB ones too)
     for name, res in c.results.items():
         counts = res.record.counts
         assert counts["published"] >= 0.9 * DURATION_S * c.rate_hz, (name, counts)
@@ -91,14 +92,23 @@ def test_errors_follow_each_gyro_s_physics(chains: object) -> None:
     assert abs(g.summary.heading_final_rad - predicted["heading_bias_final_rad"]) < slack
     # Tilt: the horizontal bias over the gain, a few times at most while the body turns.
     assert g.summary.tilt_max_rad < 3 * predicted["tilt_bias_level_rad"] + 0.01
-    if not cberb_chain_support():
-        cb = c.results["cberb"]
-        p = cb.predicted
-        # White noise (no turn-on bias): a random walk, 5 sigma, plus the filter's floor.
-        assert abs(cb.summary.heading_final_rad) < 5 * p["heading_white_1sigma_final_rad"] + 0.01
-        assert cb.summary.tilt_rms_rad < 5 * p["tilt_white_rms_rad"] + ideal.tilt_rms_rad
-    else:
-        assert "cberb" in c.missing and c.missing["cberb"].reason
+    # The CBERB gyro without its acceleration input: white noise, no turn-on bias. Its
+    # heading is a random walk (5 sigma) on top of the floor of its own tracker lag and
+    # zero-order hold of the truth in the short form's fast turns (0.03 rad).
+    nog = c.results["cberb_no_g"]
+    p = nog.predicted
+    assert abs(nog.summary.heading_final_rad) < 5 * p["heading_white_1sigma_final_rad"] + 0.03
+    assert nog.summary.tilt_final_rad < 5 * p["tilt_white_rms_rad"] + 0.03
+    assert np.all(np.abs(nog.gyro_error["static_mean_rad_s"]) < 0.01)
+    # With it, at rest near mode matching each gyro reads the split gravity reopens: the
+    # budget's dead band times the force on its device axes (x: drive, y: sense, z: axial).
+    cb = c.results["cberb"]
+    rest = np.abs(cb.gyro_error["static_mean_rad_s"])
+    predicted_rest = np.array(cb.record.gyro["predicted_rest_error_rad_s"])
+    assert_allclose(rest[:2], predicted_rest[:2], rtol=0.1)  # white noise, 0.75 s: 1e-3 rad/s
+    assert rest[2] < predicted_rest[2] + 0.01
+    # ... which the filter integrates: far beyond the white-noise chain's error.
+    assert cb.summary.attitude_rms_rad > 10 * nog.summary.attitude_rms_rad
 
 
 def _stamp(msg: Imu) -> int:
