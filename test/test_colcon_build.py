@@ -21,7 +21,7 @@ ament_packages = pytest.importorskip("ament_index_python.packages")
 
 REPO = Path(__file__).resolve().parents[1]
 PACKAGE = "cberb_ros"
-EXECUTABLES = ("cberb", "gyro_sim", "rate_estimator")
+EXECUTABLES = ("cberb", "gyro_sim", "rate_estimator", "truth_imu", "gaussian_imu", "ahrs_filter")
 
 # Top-level entries of the repository that are not part of the package source.
 _NOT_SOURCE = {

@@ -57,6 +57,9 @@ CONSOLE_SCRIPTS = {
     "cberb": "cberb_ros.cli:main",
     "gyro_sim": "cberb_ros.nodes.gyro_sim:main",
     "rate_estimator": "cberb_ros.nodes.rate_estimator:main",
+    "truth_imu": "cberb_ros.nodes.truth_imu:main",
+    "gaussian_imu": "cberb_ros.nodes.gaussian_imu:main",
+    "ahrs_filter": "cberb_ros.nodes.ahrs_filter:main",
 }
 
 
