@@ -35,7 +35,7 @@ from cberb_ros.robot.trajectory import STANDARD_GRAVITY_M_S2  # noqa: E402
 pytestmark = pytest.mark.ros
 
 DEADLINE_S = 30.0
-DURATION_S = 5.0
+DURATION_S = 8.0
 
 
 def _domain(offset: int = 0) -> int:
@@ -93,11 +93,15 @@ def test_errors_follow_each_gyro_s_physics(chains: object) -> None:
     # Tilt: the horizontal bias over the gain, a few times at most while the body turns.
     assert g.summary.tilt_max_rad < 3 * predicted["tilt_bias_level_rad"] + 0.01
     # The CBERB gyro without its acceleration input: white noise, no turn-on bias. Its
-    # heading is a random walk (5 sigma) on top of the floor of its own tracker lag and
-    # zero-order hold of the truth in the short form's fast turns (0.03 rad).
+    # heading is a random walk (5 sigma) on top of what its zero-order hold of the truth
+    # costs in the short form's fast turns. A tick late by d back-fills its samples with the
+    # truth it holds; in the 8 s script's turns (up to 5 rad/s, 14 rad/s^2) one stall of this
+    # shared executor costs up to rate x d, 0.05 to 0.1 rad seen on a loaded machine (the
+    # ideal chain, fed without a hold, stays within 0.01). 0.15 rad: still a tenth of the
+    # chain with gravity.
     nog = c.results["cberb_no_g"]
     p = nog.predicted
-    assert abs(nog.summary.heading_final_rad) < 5 * p["heading_white_1sigma_final_rad"] + 0.03
+    assert abs(nog.summary.heading_final_rad) < 5 * p["heading_white_1sigma_final_rad"] + 0.15
     assert nog.summary.tilt_final_rad < 5 * p["tilt_white_rms_rad"] + 0.03
     assert np.all(np.abs(nog.gyro_error["static_mean_rad_s"]) < 0.01)
     # With it, at rest near mode matching each gyro reads the split gravity reopens: the
@@ -105,7 +109,7 @@ def test_errors_follow_each_gyro_s_physics(chains: object) -> None:
     cb = c.results["cberb"]
     rest = np.abs(cb.gyro_error["static_mean_rad_s"])
     predicted_rest = np.array(cb.record.gyro["predicted_rest_error_rad_s"])
-    assert_allclose(rest[:2], predicted_rest[:2], rtol=0.1)  # white noise, 0.75 s: 1e-3 rad/s
+    assert_allclose(rest[:2], predicted_rest[:2], rtol=0.1)  # white noise, 1.2 s: 1e-3 rad/s
     assert rest[2] < predicted_rest[2] + 0.01
     # ... which the filter integrates: far beyond the white-noise chain's error.
     assert cb.summary.attitude_rms_rad > 10 * nog.summary.attitude_rms_rad
