@@ -14,6 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from .launching import argument_table
+from .robot.settings import robot_parameter_table
 from .sensor.settings import parameter_table
 
 __all__ = ["BLOCKS", "FILES", "main", "render"]
@@ -21,6 +22,7 @@ __all__ = ["BLOCKS", "FILES", "main", "render"]
 BLOCKS: dict[str, Callable[[], str]] = {
     "parameters": lambda: parameter_table(),
     "parameters-detailed": lambda: parameter_table(detailed=True),
+    "robot-parameters": robot_parameter_table,
     "launch-gyro-sim": lambda: argument_table("gyro_sim.launch.py"),
     "launch-replay": lambda: argument_table("replay.launch.py"),
 }

@@ -23,6 +23,7 @@ __all__ = [
     "GYRO_TOPICS",
     "HARDWARE_ID",
     "IMU",
+    "IMU_DATA",
     "IMU_DATA_RAW",
     "IMU_TEMPERATURE",
     "MODAL_FREQUENCIES",
@@ -81,6 +82,8 @@ RATE_ESTIMATE = "/rate_estimate"
 DIAGNOSTICS = "/diagnostics"
 IMU_TEMPERATURE = "/imu/temperature"  # gyro_sim's on-chip sensor, every sample
 TEMPERATURE_INPUT = "/temperature"  # the device temperature gyro_sim takes as input
+# An attitude filter's output (the robot-stack demo: ahrs_filter).
+IMU_DATA = "/imu/data"
 # The topics replay needs; RECORDED_TOPICS adds what a bag carries beyond them.
 GYRO_TOPICS = (SPIN_RATE_CMD, MODAL_FREQUENCIES, IMU_DATA_RAW, RATE_ESTIMATE, DIAGNOSTICS)
 RECORDED_TOPICS = (*GYRO_TOPICS, IMU_TEMPERATURE, SPIN_RATE_APPLIED)
@@ -117,6 +120,8 @@ TOPIC_TYPES = {
     IMU_TEMPERATURE: TEMPERATURE,
     TEMPERATURE_INPUT: TEMPERATURE,
     **dict.fromkeys(AXIS_FREQUENCIES, VECTOR3_STAMPED),
+    IMU_DATA: IMU,
+    TRUTH_IMU: IMU,
 }
 
 # gyro_sim's `input` parameter: what drives the rate, and the (relative) topic it reads.
