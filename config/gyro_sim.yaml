@@ -24,5 +24,6 @@
     noise: true             # tracker noise, lag, drift, bias-reference noise (false: ideal)
     mode_match: true        # drive bias chosen to match the modes at vdc_sense
     mode_match_tracking: true   # a loop retunes each drive bias to hold the match (gravity, temperature)
+    mode_match_tracking_bandwidth_hz: 10.0   # fast enough to follow a robot's attitude
     vdc_sense: 5.0          # V
     temperature_k: 300.0    # K

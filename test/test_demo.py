@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -10,6 +11,7 @@ import sys
 from pathlib import Path
 
 from cberb_ros.bags import read_bag
+from cberb_ros.robot.baseline import cberb_rest_error_rad_s
 
 CBERB = shutil.which("cberb") or str(Path(sys.executable).with_name("cberb"))
 
@@ -58,9 +60,14 @@ def test_demo_runs_live_nodes_records_and_compares(tmp_path: Path) -> None:
         assert chain["available"] is True, chain
         assert chain["counts"]["published"] >= 0.9 * 3.0 * ahrs["rate_hz"]
         assert chain["summary"]["attitude_rms_rad"] < 0.1  # 6 deg: gross errors only
-    # The CBERB chain ran too; at rest its x gyro reads gravity's dead band (cberb budget).
+    # The CBERB chain ran too, its mode-matching loop on (the installed config's): at rest
+    # the loop closes most of the split gravity reopens across the x gyro's drive axis
+    # (without it, the budget's dead band: 1.7 rad/s; test_robot_nodes checks that side).
     cberb = ahrs["chains"]["cberb"]
     assert cberb["available"] is True, cberb
+    assert cberb["gyro"]["settings"]["mode_match_tracking"] is True
+    untracked = cberb_rest_error_rad_s([0.0, 0.0, 9.80665], {"mode_match_tracking": False})
     rest = cberb["gyro_error"]["static_mean_rad_s"][0]
-    assert abs(abs(rest) / cberb["gyro"]["predicted_rest_error_rad_s"][0] - 1) < 0.1
+    assert abs(rest) < 0.25 * untracked[0]
+    assert math.isfinite(cberb["summary"]["attitude_rms_rad"])
     assert Path(ahrs["plot"]).stat().st_size > 10_000

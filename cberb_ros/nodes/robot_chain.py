@@ -90,7 +90,8 @@ class ChainOptions:
         seed: seed of both gyros' noise.
         gaussian: the Gaussian gyro's noise (None: the CBERB gyro's white noise at
             ``rate_hz`` with gz-sensors' ADIS16448 bias terms).
-        gyro_sim: gyro_sim parameter overrides (its defaults otherwise).
+        gyro_sim: gyro_sim parameter overrides, over ``PRODUCT_GYRO`` and gyro_sim's
+            defaults.
         startup_timeout_s: deadline for every chain's first estimate, s.
     """
 
@@ -102,6 +103,16 @@ class ChainOptions:
     gaussian: GaussianGyroNoise | None = None
     gyro_sim: Mapping[str, Any] = field(default_factory=dict)
     startup_timeout_s: float = 30.0
+
+
+PRODUCT_GYRO: Mapping[str, Any] = {
+    "mode_match_tracking": True,
+    "mode_match_tracking_bandwidth_hz": 10.0,
+}
+"""What the chains' gyro_sim takes over its defaults: the mode-matching loop of the installed
+``config/gyro_sim.yaml`` (a test holds the two together). Without the loop, gravity across
+a gyro's drive axis reopens its split: about 1.7 rad/s at rest (``--set
+mode_match_tracking=false`` shows it)."""
 
 
 def _rate_only_relay(context: Any, namespace: str, topic: str) -> Any:
@@ -153,7 +164,7 @@ def run_chains(
     from ..robot.baseline import matched_gaussian_noise
 
     say = progress or (lambda _text: None)
-    gyro_values = {**gyro_defaults(), **dict(options.gyro_sim)}
+    gyro_values = {**gyro_defaults(), **PRODUCT_GYRO, **dict(options.gyro_sim)}
     arw = cberb_arw_rad_s_per_sqrt_hz(gyro_values)
     gaussian = options.gaussian or matched_gaussian_noise(options.rate_hz, gyro_values)
     records: dict[str, ChainRecord] = {}
@@ -235,6 +246,7 @@ def run_chains(
                 }
             else:
                 params = {
+                    **PRODUCT_GYRO,
                     **dict(options.gyro_sim),
                     "input": "imu",
                     "sensitive_axis": "xyz",

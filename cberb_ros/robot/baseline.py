@@ -43,8 +43,12 @@ def cberb_rest_error_rad_s(
     the budget's dead band per device axis (``g_dead_band_rad_s_per_m_s2``) times the force's
     component on that axis. Gyro x has its (axial, sense, drive) axes on (x, y, z), gyro y
     on (y, z, x), gyro z on (z, x, y). The dead band is V-shaped, not linear: where a force
-    loads more than one device axis their shares add here, an upper bound.
+    loads more than one device axis their shares add here, an upper bound. With
+    ``mode_match_tracking`` the loop closes the split again: 0 once it has settled.
     """
+    if values is not None and values.get("mode_match_tracking"):
+        # The loop retunes each drive bias until the rest split is closed again.
+        return [0.0, 0.0, 0.0]
     dead_band = _budget(values).acceleration["g_dead_band_rad_s_per_m_s2"]
     f = [float(c) for c in specific_force_m_s2]
     out = []

@@ -46,7 +46,11 @@ def _domain(offset: int = 0) -> int:
 
 @pytest.fixture(scope="module")
 def chains() -> object:
-    options = ChainOptions(duration_s=DURATION_S, chains=CHAINS)
+    # The device without its mode-matching loop, so that gravity's dead band shows at rest
+    # (the chains' default holds the match: test_demo checks that side).
+    options = ChainOptions(
+        duration_s=DURATION_S, chains=CHAINS, gyro_sim={"mode_match_tracking": False}
+    )
     return run_chains(options)
 
 
