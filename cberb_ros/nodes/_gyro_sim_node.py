@@ -385,6 +385,35 @@ class GyroSimNode(ConfiguredNode):
             self._truth_ns = stamp_ns  # a truth input's silence counts from the first sample
         self._last = s
 
+    def _sim_values(
+        self,
+        source: str,
+        estimate_rad_s: float | None,
+        axis: str,
+        temperature_k: float | None,
+        age_s: float | None,
+    ) -> list[tuple[str, str]]:
+        """The diagnostics' gyro_sim keys (one axis or the unit's x gyro)."""
+        return gyro_sim_values(
+            rate_source=source,
+            command_rad_s=self._command,
+            estimate_rad_s=estimate_rad_s,
+            sensitive_axis=axis,
+            frame_id=str(self.config["frame_id"]),
+            publish_rate_hz=NS_PER_S / self._period,
+            published=self._totals["published"],
+            dropped_total=self._totals["dropped"],
+            invalid_total=self._totals["invalid"],
+            clamped_total=self._totals["clamped"],
+            resyncs=self._totals["resyncs"],
+            temperature_k=temperature_k,
+            rate_input=self._input,
+            truth_timeout_s=float(self.config["truth_timeout_s"]),
+            truth_received=self._truth_received,
+            truth_age_s=age_s,
+            dropped_truth_total=self._truth_dropped,
+        )
+
     def _truth_watch(self) -> tuple[list[str], float | None]:
         """A silent truth input's warning (logged once per silence), and the truth's age."""
         warnings: list[str] = []
@@ -431,24 +460,12 @@ class GyroSimNode(ConfiguredNode):
             dropped_commands=self._counts["dropped"],
             invalid_estimates=self._counts["invalid"],
             warnings=warnings,
-            extra=gyro_sim_values(
-                rate_source=source,
-                command_rad_s=self._command,
-                estimate_rad_s=s.rate_estimate_rad_s if s else None,
-                sensitive_axis=self._axis,
-                frame_id=str(self.config["frame_id"]),
-                publish_rate_hz=NS_PER_S / self._period,
-                published=self._totals["published"],
-                dropped_total=self._totals["dropped"],
-                invalid_total=self._totals["invalid"],
-                clamped_total=self._totals["clamped"],
-                resyncs=self._totals["resyncs"],
-                temperature_k=s.temperature_k if s else None,
-                rate_input=self._input,
-                truth_timeout_s=float(self.config["truth_timeout_s"]),
-                truth_received=self._truth_received,
-                truth_age_s=age_s,
-                dropped_truth_total=self._truth_dropped,
+            extra=self._sim_values(
+                source,
+                s.rate_estimate_rad_s if s else None,
+                self._axis,
+                s.temperature_k if s else None,
+                age_s,
             )
             + list(error_budget_values(self.op, self.noise, self.thermal, self.temperature)),
         )
@@ -570,24 +587,12 @@ class GyroSimNode(ConfiguredNode):
             per_axis,
             unit.setup,
             estimates_rad_s=None if s is None else tuple(g.rate_estimate_rad_s for g in s),
-            extra=gyro_sim_values(
-                rate_source=source,
-                command_rad_s=self._command,
-                estimate_rad_s=s.x.rate_estimate_rad_s if s else None,
-                sensitive_axis=THREE_AXES,
-                frame_id=str(self.config["frame_id"]),
-                publish_rate_hz=NS_PER_S / self._period,
-                published=self._totals["published"],
-                dropped_total=self._totals["dropped"],
-                invalid_total=self._totals["invalid"],
-                clamped_total=self._totals["clamped"],
-                resyncs=self._totals["resyncs"],
-                temperature_k=s.temperature_k if s else None,
-                rate_input=self._input,
-                truth_timeout_s=float(self.config["truth_timeout_s"]),
-                truth_received=self._truth_received,
-                truth_age_s=age_s,
-                dropped_truth_total=self._truth_dropped,
+            extra=self._sim_values(
+                source,
+                s.x.rate_estimate_rad_s if s else None,
+                THREE_AXES,
+                s.temperature_k if s else None,
+                age_s,
             )
             + list(
                 error_budget_values(unit.setup.ops[0], self.noise, self.thermal, self.temperature)
