@@ -95,6 +95,28 @@ def gyro_sim(rate: float, *params: str) -> list[str]:
     return [*NODE_CMD["gyro_sim"], "--ros-args", *(a for x in p for a in ("-p", x))]
 
 
+def _helper_role(case: Case) -> tuple[str, list[str]] | None:
+    """The ``_measure.py`` role feeding the case (command, feed or truth) and its options."""
+    if case.command:
+        return "command", [
+            "--rate",
+            str(COMMAND_HZ),
+            "--hold-ms",
+            str(COMMAND_HOLD_MS),
+            "--lo",
+            str(CMD_LO),
+            "--hi",
+            str(CMD_HI),
+            "--levels",
+            str(CMD_LEVELS),
+        ]
+    if case.feed:
+        return "feed", ["--rate", str(FEED_HZ)]
+    if case.truth:
+        return "truth", ["--rate", str(TRUTH_HZ)]
+    return None
+
+
 def run_case(
     case: Case, children: M.Children, args: argparse.Namespace, domain: int, tmp: str
 ) -> dict[str, Any]:
@@ -123,52 +145,12 @@ def run_case(
         )
         started.append(listener)
         helper = None
-        if case.command:
+        role = _helper_role(case)
+        if role is not None:
+            name, options = role
             helper = children.start(
-                f"{tag}-command",
-                [
-                    PY,
-                    os.path.join(HERE, "_measure.py"),
-                    "command",
-                    "--rate",
-                    str(COMMAND_HZ),
-                    "--hold-ms",
-                    str(COMMAND_HOLD_MS),
-                    "--lo",
-                    str(CMD_LO),
-                    "--hi",
-                    str(CMD_HI),
-                    "--levels",
-                    str(CMD_LEVELS),
-                    "--out",
-                    helper_npz,
-                ],
-            )
-        elif case.feed:
-            helper = children.start(
-                f"{tag}-feed",
-                [
-                    PY,
-                    os.path.join(HERE, "_measure.py"),
-                    "feed",
-                    "--rate",
-                    str(FEED_HZ),
-                    "--out",
-                    helper_npz,
-                ],
-            )
-        elif case.truth:
-            helper = children.start(
-                f"{tag}-truth",
-                [
-                    PY,
-                    os.path.join(HERE, "_measure.py"),
-                    "truth",
-                    "--rate",
-                    str(TRUTH_HZ),
-                    "--out",
-                    helper_npz,
-                ],
+                f"{tag}-{name}",
+                [PY, os.path.join(HERE, "_measure.py"), name, *options, "--out", helper_npz],
             )
         if helper is not None:
             started.append(helper)
