@@ -689,6 +689,42 @@ def _source_hashes() -> dict[str, str]:
     return out
 
 
+def bench_env() -> dict[str, str]:
+    """The children's environment: this host only, Fast DDS unless chosen, unbuffered."""
+    env = dict(os.environ)
+    env.update(
+        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+        RMW_IMPLEMENTATION=env.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp"),
+        PYTHONUNBUFFERED="1",
+    )
+    return env
+
+
+def run_logged(
+    case: Case,
+    children: M.Children,
+    args: argparse.Namespace,
+    domain: int,
+    tmp: str,
+    t_start: float,
+) -> dict[str, Any]:
+    """:func:`run_case` with a progress line on stderr; a failure is a result with ``error``."""
+    print(
+        f"[{time.time() - t_start:6.1f} s] {case.name} (domain {domain}) ...",
+        end="",
+        flush=True,
+        file=sys.stderr,
+    )
+    try:
+        r = run_case(case, children, args, domain, tmp)
+        r["rate_hz_target"] = case.rate_hz
+        print(f" {r['rate_hz']:.1f} Hz, CPU {r['cpu_percent']:.1f} %", file=sys.stderr)
+    except Exception as exc:
+        r = {"case": case.name, "rate_hz_target": case.rate_hz, "error": str(exc), **case.meta}
+        print(f" FAILED: {exc}", file=sys.stderr)
+    return r
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=10.0, help="window per case, s")
@@ -731,12 +767,7 @@ def main(argv: list[str] | None = None) -> int:
     lo, hi = (int(x) for x in args.domains.split("-"))
     domains = list(range(lo, hi + 1))
 
-    env = dict(os.environ)
-    env.update(
-        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-        RMW_IMPLEMENTATION=env.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp"),
-        PYTHONUNBUFFERED="1",
-    )
+    env = bench_env()
     tmp = tempfile.mkdtemp(prefix="bench_nodes_")
     children = M.Children(env=env, log_dir=tmp)
     results: list[dict[str, Any]] = []
@@ -746,19 +777,7 @@ def main(argv: list[str] | None = None) -> int:
     def run(case: Case) -> dict[str, Any]:
         domain = domains[n[0] % len(domains)]
         n[0] += 1
-        print(
-            f"[{time.time() - t_start:6.1f} s] {case.name} (domain {domain}) ...",
-            end="",
-            flush=True,
-            file=sys.stderr,
-        )
-        try:
-            r = run_case(case, children, args, domain, tmp)
-            r["rate_hz_target"] = case.rate_hz
-            print(f" {r['rate_hz']:.1f} Hz, CPU {r['cpu_percent']:.1f} %", file=sys.stderr)
-        except Exception as exc:
-            r = {"case": case.name, "rate_hz_target": case.rate_hz, "error": str(exc), **case.meta}
-            print(f" FAILED: {exc}", file=sys.stderr)
+        r = run_logged(case, children, args, domain, tmp, t_start)
         results.append(r)
         return r
 

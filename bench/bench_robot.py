@@ -20,14 +20,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import tempfile
 import time
 from typing import Any
 
 import _measure as M
-from bench_nodes import Case, _median, bare_timer, gyro_sim, run_case
+from bench_nodes import Case, _median, bare_timer, bench_env, gyro_sim, run_logged
 
 RATE_HZ = 1000.0
 TARGET_CPU_RATIO = 1.5
@@ -120,30 +119,15 @@ def main(argv: list[str] | None = None) -> int:
         args.duration, args.warmup, args.repeat = 2.0, 0.5, 1
     lo, hi = (int(x) for x in args.domains.split("-"))
     domains = list(range(lo, hi + 1))
-    env = dict(os.environ)
-    env.update(
-        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-        RMW_IMPLEMENTATION=env.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp"),
-        PYTHONUNBUFFERED="1",
-    )
     tmp = tempfile.mkdtemp(prefix="bench_robot_")
-    children = M.Children(env=env, log_dir=tmp)
+    children = M.Children(env=bench_env(), log_dir=tmp)
     results: list[dict[str, Any]] = []
     t_start = time.time()
     with M.terminate_on_signal(children):
         for round_ in range(args.repeat):
             for i, case in enumerate(build_cases(args.executor)):
                 domain = domains[(round_ * 10 + i) % len(domains)]
-                print(f"[{time.time() - t_start:6.1f} s] {case.name} ...", end="", file=sys.stderr)
-                try:
-                    res = run_case(case, children, args, domain, tmp)
-                    print(
-                        f" {res['rate_hz']:.1f} Hz, CPU {res['cpu_percent']:.1f} %",
-                        file=sys.stderr,
-                    )
-                except Exception as exc:
-                    res = {"case": case.name, "error": str(exc)}
-                    print(f" FAILED: {exc}", file=sys.stderr)
+                res = run_logged(case, children, args, domain, tmp, t_start)
                 results.append(res)
     summary = summarise(results)
     print(f"\ngyro_sim at {RATE_HZ:g} Hz, a new rate every sample (CPU % of one core, medians)")
