@@ -7,12 +7,9 @@ from typing import Any
 
 from .argtypes import add_bias_options, finite_float
 from .interfaces import AXES, THREE_AXES
-from .sensor.budget import ACCELERATION_KEYS, DEFAULT_RATE_RAD_S, budget, cross_axis
+from .sensor.budget import ACCELERATION_KEYS, DEFAULT_RATE_RAD_S, budget_of, cross_axis
 from .sensor.settings import (
-    noise_from,
     operating_point_from,
-    temperature_from,
-    thermal_from,
     values_from_options,
 )
 from .sensor.three_axis import axes_setup
@@ -29,13 +26,7 @@ def cmd_budget(args: argparse.Namespace) -> dict[str, Any]:
         assignments=args.set,
     )
     op = operating_point_from(values)
-    b = budget(
-        op,
-        noise_from(values),
-        thermal=thermal_from(values),
-        temperature=temperature_from(values),
-        rate_rad_s=args.omega,
-    )
+    b = budget_of(values, op=op, rate_rad_s=args.omega)
     out: dict[str, Any] = b.as_dict()
     out["vdc_drive_v"] = op.vdc_drive
     out["vdc_sense_v"] = op.vdc_sense
@@ -72,13 +63,7 @@ def _axes(values: dict[str, Any], omega: float) -> dict[str, Any]:
     cross = cross_axis(setup, omega)
     out: dict[str, Any] = {}
     for i, (a, op) in enumerate(zip(AXES, setup.ops, strict=True)):
-        b = budget(
-            op,
-            noise_from(values),
-            thermal=thermal_from(values),
-            temperature=temperature_from(values),
-            rate_rad_s=omega,
-        )
+        b = budget_of(values, op=op, rate_rad_s=omega)
         row = dict(cross[a])
         worst = row.pop("worst")
         out[a] = {

@@ -84,13 +84,7 @@ def predicted_budget(config: GyroConfig, axis: str = "x") -> dict[str, Any] | No
     amplitudes give no budget (the reason is the budget's own error).
     """
     from cberb_ros.model.errors import CberbError
-    from cberb_ros.sensor.budget import DEFAULT_RATE_RAD_S, MIN_RATE_RAD_S, budget
-    from cberb_ros.sensor.settings import (
-        noise_from,
-        operating_point_from,
-        temperature_from,
-        thermal_from,
-    )
+    from cberb_ros.sensor.budget import DEFAULT_RATE_RAD_S, MIN_RATE_RAD_S, budget_of
 
     profile = config.profile
     rate = profile.offset_rad_s + profile.amplitude_rad_s
@@ -98,18 +92,8 @@ def predicted_budget(config: GyroConfig, axis: str = "x") -> dict[str, Any] | No
         rate = DEFAULT_RATE_RAD_S
     values = config.parameters()
     try:
-        op = (
-            config.axes_setup().ops[AXES.index(axis)]
-            if config.three_axes
-            else operating_point_from(values)
-        )
-        b = budget(
-            op,
-            noise_from(values),
-            thermal=thermal_from(values),
-            temperature=temperature_from(values),
-            rate_rad_s=rate,
-        )
+        op = config.axes_setup().ops[AXES.index(axis)] if config.three_axes else None
+        b = budget_of(values, op=op, rate_rad_s=rate)
     except (CberbError, ValueError):
         return None
     full = b.as_dict()

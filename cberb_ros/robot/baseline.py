@@ -14,9 +14,8 @@ import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
-from ..sensor.budget import budget
-from ..sensor.settings import defaults, noise_from, operating_point_from, temperature_from
-from ..sensor.settings import thermal_from as _thermal_from
+from ..sensor.budget import budget_of
+from ..sensor.settings import defaults
 from .gaussian_imu import ADIS16448_BIAS, GaussianGyroNoise, stddev_for_arw
 
 __all__ = ["cberb_arw_rad_s_per_sqrt_hz", "cberb_rest_error_rad_s", "matched_gaussian_noise"]
@@ -26,12 +25,7 @@ def _budget(values: Mapping[str, Any] | None) -> Any:
     v = dict(defaults())
     v.update(values or {})
     v["sensitive_axis"] = "x"  # the budget of one device; each gyro is one (the spread aside)
-    return budget(
-        operating_point_from(v),
-        noise_from(v),
-        thermal=_thermal_from(v),
-        temperature=temperature_from(v),
-    )
+    return budget_of(v)
 
 
 def cberb_rest_error_rad_s(

@@ -35,6 +35,7 @@ rate the error is the dead band times |f| (not linear: V-shaped).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -67,6 +68,7 @@ __all__ = [
     "Budget",
     "BudgetTerm",
     "budget",
+    "budget_of",
     "cross_axis",
 ]
 
@@ -223,6 +225,29 @@ class _Linear:
         plus = self.estimate(**{**base, name: base.get(name, 0.0) + step})
         minus = self.estimate(**{**base, name: base.get(name, 0.0) - step})
         return (plus - minus) / (2.0 * step)
+
+
+def budget_of(
+    values: Mapping[str, Any],
+    *,
+    op: OperatingPoint | None = None,
+    rate_rad_s: float = DEFAULT_RATE_RAD_S,
+) -> Budget:
+    """:func:`budget` of a set of gyro_sim setting values: their noise, thermal and
+    temperature parts at their operating point (or at ``op``, one gyro of a unit).
+
+    Raises:
+        ParameterError: as :func:`budget`, or values that give no operating point.
+    """
+    from .settings import noise_from, operating_point_from, temperature_from, thermal_from
+
+    return budget(
+        operating_point_from(values) if op is None else op,
+        noise_from(values),
+        thermal=thermal_from(values),
+        temperature=temperature_from(values),
+        rate_rad_s=rate_rad_s,
+    )
 
 
 def budget(
