@@ -148,8 +148,13 @@ def test_sample_bags_installed(workspace: Workspace) -> None:
 
 def test_installed_package_shadows_source(workspace: Workspace) -> None:
     """With the workspace sourced, `import cberb_ros` resolves to the install space."""
+    _assert_imported_from_install(workspace, "cberb_ros")
+
+
+def _assert_imported_from_install(workspace: Workspace, module: str) -> None:
+    """``module``, imported with the workspace sourced, is the install space's."""
     result = subprocess.run(
-        [sys.executable, "-c", "import cberb_ros; print(cberb_ros.__file__)"],
+        [sys.executable, "-c", f"import {module} as m; print(m.__file__)"],
         cwd=workspace.root,
         env=workspace.env(),
         capture_output=True,
@@ -192,17 +197,7 @@ def test_launch_files_installed(workspace: Workspace, monkeypatch: pytest.Monkey
     for name in shipped:
         assert (installed / name).read_bytes() == (src / name).read_bytes(), name
     # They import cberb_ros.launching, which the installed package holds.
-    result = subprocess.run(
-        [sys.executable, "-c", "import cberb_ros.launching as m; print(m.__file__)"],
-        cwd=workspace.root,
-        env=workspace.env(),
-        capture_output=True,
-        text=True,
-        timeout=60,
-        check=False,
-    )
-    assert result.returncode == 0, result.stderr
-    assert Path(result.stdout.strip()).is_relative_to(workspace.prefix), result.stdout
+    _assert_imported_from_install(workspace, "cberb_ros.launching")
 
 
 def test_installed_params_file_starts_the_installed_gyro_sim(workspace: Workspace) -> None:
