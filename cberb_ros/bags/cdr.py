@@ -194,6 +194,25 @@ _IMU_MOTION = {e: struct.Struct(f"{e}3d9d3d9d") for e in _ENDIAN.values()}
 _IMU_MOTION_AT = 8 * (4 + 9)  # angular velocity after orientation and its covariance
 
 
+def _after_header(payload: bytes, what: str, n_f64: int) -> tuple[str, int, str]:
+    """Byte order, offset of the float64 block and frame_id of a Header-first payload.
+
+    Raises:
+        BagError: Not a CDR ``what`` (its encapsulation or frame_id length).
+    """
+    endian = _ENDIAN.get(bytes(payload[:2]))
+    if endian is None or len(payload) < 16:
+        msg = f"not a CDR {what} ({len(payload)} bytes, header {payload[:4]!r})"
+        raise BagError(msg)
+    (length,) = struct.unpack_from(f"{endian}I", payload, 12)
+    start = 4 + ((12 + length + 7) & ~7)
+    if length == 0 or len(payload) < start + 8 * n_f64:
+        msg = f"not a CDR {what} ({len(payload)} bytes, frame_id length {length})"
+        raise BagError(msg)
+    frame = bytes(payload[16 : 16 + length - 1]).decode("utf-8", "replace")
+    return endian, start, frame
+
+
 def imu_motion(payload: bytes) -> ImuMotion:
     """The frame, angular velocity and linear acceleration of one serialised Imu.
 
@@ -203,18 +222,108 @@ def imu_motion(payload: bytes) -> ImuMotion:
     Raises:
         BagError: Not a CDR-encoded Imu (its encapsulation, length or frame_id).
     """
-    endian = _ENDIAN.get(bytes(payload[:2]))
-    if endian is None or len(payload) < 16:
-        msg = f"not a CDR sensor_msgs/msg/Imu ({len(payload)} bytes, header {payload[:4]!r})"
-        raise BagError(msg)
-    (length,) = struct.unpack_from(f"{endian}I", payload, 12)
-    start = 4 + ((12 + length + 7) & ~7)
-    if length == 0 or len(payload) != start + 8 * _IMU_F64:
-        msg = f"not a CDR sensor_msgs/msg/Imu ({len(payload)} bytes, frame_id length {length})"
+    endian, start, frame = _after_header(payload, IMU, _IMU_F64)
+    if len(payload) != start + 8 * _IMU_F64:
+        msg = f"not a CDR {IMU} ({len(payload)} bytes, {start + 8 * _IMU_F64} expected)"
         raise BagError(msg)
     v = _IMU_MOTION[endian].unpack_from(payload, start + _IMU_MOTION_AT)
-    frame = bytes(payload[16 : 16 + length - 1]).decode("utf-8", "replace")
     return ImuMotion(frame, (v[0], v[1], v[2]), (v[12], v[13], v[14]), v[15])
+
+
+_VECTOR3 = {e: struct.Struct(f"{e}3d") for e in _ENDIAN.values()}
+
+
+def vector3_stamped_vector(payload: bytes) -> tuple[str, tuple[float, float, float]]:
+    """The frame_id and vector of one serialised geometry_msgs/Vector3Stamped.
+
+    Raises:
+        BagError: Not a CDR-encoded Vector3Stamped (its encapsulation, length or frame_id).
+    """
+    endian, start, frame = _after_header(payload, VECTOR3_STAMPED, _VECTOR3_F64)
+    if len(payload) != start + 8 * _VECTOR3_F64:
+        msg = (
+            f"not a CDR {VECTOR3_STAMPED} ({len(payload)} bytes, "
+            f"{start + 8 * _VECTOR3_F64} expected)"
+        )
+        raise BagError(msg)
+    x, y, z = _VECTOR3[endian].unpack_from(payload, start)
+    return frame, (x, y, z)
+
+
+# nav_msgs/Odometry after its header: child_frame_id, then pose (position 3, orientation 4,
+# covariance 36) and twist (linear 3, angular 3, covariance 36), all float64.
+_ODOMETRY_F64 = 3 + 4 + 36 + 3 + 3 + 36
+_ODOMETRY_ANGULAR_AT = 8 * (3 + 4 + 36 + 3)
+
+
+def odometry_twist_angular(payload: bytes) -> tuple[str, tuple[float, float, float]]:
+    """The child_frame_id and ``twist.twist.angular`` of one serialised nav_msgs/Odometry.
+
+    Raises:
+        BagError: Not a CDR-encoded Odometry (its encapsulation, length or frame ids).
+    """
+    what = "nav_msgs/msg/Odometry"
+    endian = _ENDIAN.get(bytes(payload[:2]))
+    if endian is None or len(payload) < 16:
+        msg = f"not a CDR {what} ({len(payload)} bytes, header {payload[:4]!r})"
+        raise BagError(msg)
+    (length,) = struct.unpack_from(f"{endian}I", payload, 12)
+    child_at = 4 + ((12 + length + 3) & ~3)  # the child_frame_id's length, 4-aligned
+    if length == 0 or len(payload) < child_at + 4:
+        msg = f"not a CDR {what} ({len(payload)} bytes, frame_id length {length})"
+        raise BagError(msg)
+    (child_len,) = struct.unpack_from(f"{endian}I", payload, child_at)
+    start = 4 + ((child_at - 4 + 4 + child_len + 7) & ~7)
+    if child_len == 0 or len(payload) != start + 8 * _ODOMETRY_F64:
+        msg = f"not a CDR {what} ({len(payload)} bytes, child_frame_id length {child_len})"
+        raise BagError(msg)
+    child = bytes(payload[child_at + 4 : child_at + 3 + child_len]).decode("utf-8", "replace")
+    x, y, z = _VECTOR3[endian].unpack_from(payload, start + _ODOMETRY_ANGULAR_AT)
+    return child, (x, y, z)
+
+
+_STAMP = struct.Struct("<iI")
+_F64 = struct.Struct("<d")
+
+
+class StampedRecord:
+    """One serialised message of a header and a float64 block, rewritten in place per sample.
+
+    The publisher's hot path: a template serialised once (Vector3Stamped, Temperature and Imu
+    are all a ``std_msgs/Header`` and float64 values), then per sample the stamp and a few of
+    the values are packed into it and the bytes handed to rclpy's raw publish. That skips the
+    conversion of a Python message, several microseconds a sample at 1 kHz.
+
+    Args:
+        template: The whole message in little-endian CDR (rclpy's ``serialize_message``).
+        msgtype: Its type name, for the message of a refusal.
+        n_f64: The number of float64 values of the type (3, 2 or 37).
+        fields: Indices into the float64 block that :meth:`fill` writes, in its order.
+
+    Raises:
+        BagError: The template is not a little-endian ``msgtype`` of that layout.
+    """
+
+    def __init__(self, template: bytes, msgtype: str, n_f64: int, fields: tuple[int, ...]) -> None:
+        endian, start, self.frame_id = _after_header(template, msgtype, n_f64)
+        if endian != "<" or len(template) != start + 8 * n_f64:
+            msg = f"template of {len(template)} bytes is not a little-endian CDR {msgtype}"
+            raise BagError(msg)
+        if any(not 0 <= i < n_f64 for i in fields):
+            msg = f"fields {fields!r} outside the {n_f64} float64 values of {msgtype}"
+            raise BagError(msg)
+        self._buf = bytearray(template)
+        self._at = tuple(start + 8 * i for i in fields)
+
+    def fill(self, stamp_ns: int, *values: float) -> bytes:
+        """The message at this stamp (integer ns) with ``values`` in ``fields``' places."""
+        buf = self._buf
+        sec, nanosec = divmod(stamp_ns, NS_PER_S)
+        _STAMP.pack_into(buf, 4, sec, nanosec)
+        pack = _F64.pack_into
+        for at, v in zip(self._at, values, strict=True):
+            pack(buf, at, v)
+        return bytes(buf)
 
 
 def split_rows(payloads: npt.NDArray[np.uint8]) -> list[bytes]:

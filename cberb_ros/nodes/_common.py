@@ -10,17 +10,35 @@ from typing import Any
 import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Vector3Stamped
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.event_handler import (
+    PublisherEventCallbacks,
+    QoSPublisherMatchedInfo,
+    UnsupportedEventTypeError,
+)
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _impl
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
 from rclpy.task import Future
-from sensor_msgs.msg import Imu
+from sensor_msgs.msg import Imu, Temperature
 
-from ..interfaces import AXES, HARDWARE_ID, NS_PER_S, THREE_AXES, UNMEASURED_VARIANCE
+from ..bags.cdr import StampedRecord
+from ..interfaces import (
+    AXES,
+    HARDWARE_ID,
+    NS_PER_S,
+    TEMPERATURE,
+    THREE_AXES,
+    UNMEASURED_VARIANCE,
+    VECTOR3_STAMPED,
+)
+from ..interfaces import IMU as IMU_TYPE
 from ..model.errors import CberbError, ParameterError
 from ..model.reduced import OperatingPoint
 from ..model.thermal import ThermalProperties
@@ -50,6 +68,10 @@ __all__ = [
     "TRUTH_QOS",
     "ConfiguredNode",
     "ImuTemplate",
+    "SideTopic",
+    "imu_record",
+    "temperature_record",
+    "vector3_record",
     "run",
     "stamp_from_ns",
     "to_status",
@@ -136,6 +158,68 @@ class ImuTemplate:
         setattr(m.angular_velocity, self.axis, float(rate_rad_s))
         m.angular_velocity_covariance[4 * self.index] = float(variance)
         return m
+
+
+class SideTopic:
+    """A publisher that publishes only while something subscribes to its topic.
+
+    A publication costs several microseconds even with nobody listening, and a stack that
+    reads only ``imu/data_raw`` does not want the side topics. Whether anyone listens is kept
+    by the publisher's matched event (no per-sample query); where the middleware has no such
+    event, each publication asks for the subscription count instead.
+    """
+
+    def __init__(self, node: Node, msg_type: type, topic: str, qos: QoSProfile) -> None:
+        self._heard = False
+        self._ask = False
+        self.pub: Publisher[Any]
+        try:
+            events = PublisherEventCallbacks(matched=self._on_matched)
+            self.pub = node.create_publisher(msg_type, topic, qos, event_callbacks=events)
+        except UnsupportedEventTypeError:  # pragma: no cover - middleware without the event
+            self.pub = node.create_publisher(msg_type, topic, qos)
+            self._ask = True
+
+    def _on_matched(self, info: QoSPublisherMatchedInfo) -> None:
+        self._heard = info.current_count > 0
+
+    @property
+    def heard(self) -> bool:
+        """Something subscribes: build and publish the sample (else skip both)."""
+        return self._heard or (self._ask and self.pub.get_subscription_count() > 0)
+
+    def publish(self, msg: Any) -> None:
+        """Publish ``msg`` (a message or its serialised bytes) if something subscribes."""
+        if self.heard:
+            self.pub.publish(msg)
+
+
+def imu_record(frame_id: str, axis: str) -> StampedRecord:
+    """``ImuTemplate``'s message kept serialised, for rclpy's raw publish.
+
+    ``fill(stamp_ns, rate, variance)`` for one axis; ``fill(stamp_ns, x, y, z, var_x, var_y,
+    var_z)`` for three. The bytes equal ``serialize_message`` of the template so filled
+    (test/nodes/test_node_records.py).
+    """
+    t = ImuTemplate(frame_id, axis)
+    i = t.index
+    fields = (13, 14, 15, 16, 20, 24) if i < 0 else (13 + i, 16 + 4 * i)
+    return StampedRecord(serialize_message(t.msg), IMU_TYPE, 37, fields)
+
+
+def vector3_record(frame_id: str) -> StampedRecord:
+    """A serialised Vector3Stamped: ``fill(stamp_ns, x, y, z)``."""
+    msg = Vector3Stamped()
+    msg.header.frame_id = frame_id
+    return StampedRecord(serialize_message(msg), VECTOR3_STAMPED, 3, (0, 1, 2))
+
+
+def temperature_record(frame_id: str, variance_c2: float) -> StampedRecord:
+    """A serialised Temperature of this variance: ``fill(stamp_ns, celsius)``."""
+    msg = Temperature()
+    msg.header.frame_id = frame_id
+    msg.variance = float(variance_c2)
+    return StampedRecord(serialize_message(msg), TEMPERATURE, 2, (0,))
 
 
 def to_status(diagnosis: Diagnosis, name: str) -> DiagnosticStatus:

@@ -15,15 +15,19 @@ and ``/diagnostics``. With ``sensitive_axis`` xyz it runs three gyros
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+import time
+from collections.abc import Callable, Iterator, Mapping
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
+from rclpy.clock import ROSClock
+from rclpy.parameter import Parameter
+from rclpy.subscription import Subscription
 from sensor_msgs.msg import Imu, Temperature
 
-from ..bags.cdr import imu_motion
+from ..bags.cdr import imu_motion, odometry_twist_angular, vector3_stamped_vector
 from ..bags.errors import BagError
 from ..interfaces import (
     AXES,
@@ -49,10 +53,12 @@ from ._common import (
     SENSOR_QOS,
     TRUTH_QOS,
     ConfiguredNode,
-    ImuTemplate,
-    stamp_from_ns,
+    SideTopic,
+    imu_record,
+    temperature_record,
     to_status,
     until_shutdown,
+    vector3_record,
 )
 from ._parameters import profile_from, specs
 
@@ -62,18 +68,6 @@ __all__ = ["GyroSimNode"]
 # back-filling every missed sample.
 _MAX_CATCH_UP_NS = NS_PER_S // 2
 _THROTTLE_S = 5.0
-
-
-def _publish_heard(pub: Any, msg: Any) -> None:
-    """Publish a side topic only while something subscribes to it.
-
-    ``imu/data_raw`` always goes out; the frequencies, the temperature and the applied rate
-    cost a publication each (about 7 us, three quarters of a sample's work at 1 kHz) that a
-    stack reading only the Imu does not want. The samples are computed, and every random
-    stream advances, either way: what a subscriber receives does not depend on the others.
-    """
-    if pub.get_subscription_count():
-        pub.publish(msg)
 
 
 class GyroSimNode(ConfiguredNode):
@@ -104,15 +98,8 @@ class GyroSimNode(ConfiguredNode):
                 thermal=self.thermal,
                 temperature=self.temperature,
             )
-        self._temp = Temperature()
-        self._temp.header.frame_id = str(cfg["frame_id"])
-        self._temp.variance = self.temperature.temperature_sensor_noise_k**2
-        self._imu = ImuTemplate(str(cfg["frame_id"]), str(cfg["sensitive_axis"]))
-        self._freq = Vector3Stamped()
-        self._freq.header.frame_id = str(cfg["frame_id"])
-        self._applied = Vector3Stamped()
-        self._applied.header.frame_id = str(cfg["frame_id"])
         self._axis = str(cfg["sensitive_axis"])
+        self._records(str(cfg["frame_id"]))
         self._input = str(cfg["input"])
         self._input_topic = RATE_INPUTS[self._input]
 
@@ -138,28 +125,34 @@ class GyroSimNode(ConfiguredNode):
         self._counts = {"dropped": 0, "invalid": 0, "clamped": 0}
         self._totals = {"dropped": 0, "invalid": 0, "clamped": 0, "published": 0, "resyncs": 0}
 
-        self._pub_freq = self.create_publisher(Vector3Stamped, "modal_frequencies", SENSOR_QOS)
-        self._freq_axes: tuple[Vector3Stamped, ...] = ()
+        # Side topics go out only while subscribed (SideTopic); imu/data_raw always does.
+        self._pub_freq = SideTopic(self, Vector3Stamped, "modal_frequencies", SENSOR_QOS)
         if self._unit is not None:
             self._init_axes(str(cfg["frame_id"]))
         self._pub_imu = self.create_publisher(Imu, "imu/data_raw", SENSOR_QOS)
-        self._pub_temp = self.create_publisher(Temperature, "imu/temperature", SENSOR_QOS)
-        self._pub_applied = self.create_publisher(Vector3Stamped, "spin_rate_applied", SENSOR_QOS)
+        self._pub_temp = SideTopic(self, Temperature, "imu/temperature", SENSOR_QOS)
+        self._pub_applied = SideTopic(self, Vector3Stamped, "spin_rate_applied", SENSOR_QOS)
         self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        if self._input == "imu":
-            # Raw: the four fields used are read straight from the CDR bytes (a full
-            # Imu deserialisation costs about 26 us a message at a simulator's 1 kHz).
-            self._sub = self.create_subscription(
-                Imu, self._input_topic, self._on_truth_imu, TRUTH_QOS, raw=True
-            )
-        elif self._input == "odometry":
-            self._sub = self.create_subscription(
-                Odometry, self._input_topic, self._on_truth_odometry, TRUTH_QOS
-            )
-        else:
-            self._sub = self.create_subscription(
-                Vector3Stamped, self._input_topic, self._on_command, COMMAND_QOS
-            )
+        # The rate input is taken at each sample tick (``_take_input``), not by the
+        # executor: a sample holds the latest message anyway (keep-last 1), and a callback
+        # per message would wake the executor a second time per period, which at a
+        # simulator's 1 kHz costs about as much as the sample itself. Raw: the few fields
+        # used are read straight from the CDR bytes (a full deserialisation costs tens of
+        # microseconds). The callback stays the handler should an executor service it.
+        handlers: dict[str, tuple[type, Callable[[bytes], None]]] = {
+            "imu": (Imu, self._on_truth_imu),
+            "odometry": (Odometry, self._on_truth_odometry),
+            "command": (Vector3Stamped, self._on_command),
+        }
+        msg_type, handler = handlers[self._input]
+        qos = COMMAND_QOS if self._input == "command" else TRUTH_QOS
+        self._sub = self.create_subscription(msg_type, self._input_topic, handler, qos, raw=True)
+        self._input_handler = handler
+        self._polled: Subscription | None = self._sub
+        self._now_ns = 0  # the node clock at the tick taking the input
+        self._system_time = True
+        self._on_clock_source([])
+        self.add_post_set_parameters_callback(self._on_clock_source)
         if self.temperature.temperature_input:
             self._temp_sub = self.create_subscription(
                 Temperature, "temperature", self._on_temperature, INPUT_QOS
@@ -169,6 +162,19 @@ class GyroSimNode(ConfiguredNode):
         self._diag_timer = self.create_timer(1.0, until_shutdown(self, self._publish_diagnostics))
         self._diag_name = status_name(self.get_fully_qualified_name(), GYRO_STATUS_SUFFIX)
         self._live = True
+
+    @property
+    def subscriptions(self) -> Iterator[Subscription]:
+        """The subscriptions an executor services: all but the rate input, polled per tick."""
+        polled = getattr(self, "_polled", None)
+        return (s for s in super().subscriptions if s is not polled)
+
+    def _records(self, frame_id: str) -> None:
+        """The outgoing messages, kept serialised (``StampedRecord``): built once per frame."""
+        self._imu = imu_record(frame_id, self._axis)
+        self._freq = vector3_record(frame_id)
+        self._applied = vector3_record(frame_id)
+        self._temp = temperature_record(frame_id, self.temperature.temperature_sensor_noise_k**2)
 
     # Parameters ----------------------------------------------------------------------------
     def _validate_extra(self, candidate: Mapping[str, Any], changed: set[str]) -> dict[str, Any]:
@@ -188,7 +194,9 @@ class GyroSimNode(ConfiguredNode):
                 temperature=derived.get("temperature"),
             )
         if "temperature" in derived:
-            self._temp.variance = self.temperature.temperature_sensor_noise_k**2
+            self._temp = temperature_record(
+                str(cfg["frame_id"]), self.temperature.temperature_sensor_noise_k**2
+            )
         if "publish_rate" in changed:
             self._period = period_ns(float(cfg["publish_rate"]))
             self._sim.retune(sample_rate_hz=NS_PER_S / self._period)
@@ -207,23 +215,58 @@ class GyroSimNode(ConfiguredNode):
         if changed & {"frame_id", "sensitive_axis"}:
             self._axis = str(cfg["sensitive_axis"])
             self._sim.retune(sensitive_axis=self._axis)
-            self._imu = ImuTemplate(str(cfg["frame_id"]), self._axis)
-            self._freq.header.frame_id = str(cfg["frame_id"])
-            self._temp.header.frame_id = str(cfg["frame_id"])
-            for f in self._freq_axes:
-                f.header.frame_id = str(cfg["frame_id"])
-            self._applied.header.frame_id = str(cfg["frame_id"])
+            self._records(str(cfg["frame_id"]))
             if self._truth_xyz is not None:
                 self._command = rates_on_axes(self._truth_xyz, self._axis)[0]
         summary = ", ".join(f"{n}={cfg[n]}" for n in sorted(changed))
         self.get_logger().info(f"applied {summary}")
 
+    def _on_clock_source(self, _params: list[Parameter]) -> None:
+        """Whether the node clock reads the system clock (``use_sim_time`` off).
+
+        Then the tick reads it with ``time.time_ns()``, the same CLOCK_REALTIME rcl reads for
+        ROS time without an override, at a tenth of the cost of ``Clock.now()`` after the
+        timer's sleep. rclpy's TimeSource switches the override in its on-set callback, so
+        this post-set callback sees the outcome.
+        """
+        clock = self.get_clock()
+        self._system_time = isinstance(clock, ROSClock) and not clock.ros_time_is_active
+
+    def _clock_ns(self) -> int:
+        """The node clock, integer ns."""
+        if self._system_time:
+            return time.time_ns()
+        return self.get_clock().now().nanoseconds
+
     # Input ---------------------------------------------------------------------------------
-    def _on_command(self, msg: Vector3Stamped) -> None:
-        if self._unit is not None:
-            self._on_command_xyz(msg)
+    def _take_input(self) -> None:
+        """Take the rate input's latest message, if one came since the last tick."""
+        sub = self._sub
+        with sub.handle:
+            taken = sub.handle.take_message(sub.msg_type, True)
+        if taken is not None:
+            self._input_handler(taken[0])
+
+    def _dropped_unreadable(self, exc: BagError) -> None:
+        if self._input == "command":
+            self._counts["dropped"] += 1
+            self._totals["dropped"] += 1
+        else:
+            self._count_dropped()
+        self.get_logger().warning(
+            f"dropped {self._input_topic}: {exc}", throttle_duration_sec=_THROTTLE_S
+        )
+
+    def _on_command(self, raw: bytes) -> None:
+        try:
+            _, vector = vector3_stamped_vector(raw)
+        except BagError as exc:
+            self._dropped_unreadable(exc)
             return
-        value = getattr(msg.vector, self._axis)
+        if self._unit is not None:
+            self._on_command_xyz(vector)
+            return
+        value = rates_on_axes(vector, self._axis)[0]
         if not math.isfinite(value):
             self._counts["dropped"] += 1
             self._totals["dropped"] += 1
@@ -240,20 +283,21 @@ class GyroSimNode(ConfiguredNode):
         try:
             m = imu_motion(raw)
         except BagError as exc:
-            self._count_dropped()
-            self.get_logger().warning(
-                f"dropped {self._input_topic}: {exc}", throttle_duration_sec=_THROTTLE_S
-            )
+            self._dropped_unreadable(exc)
             return
         # REP 145: covariance[0] = -1 marks the acceleration as not provided.
         given = m.linear_acceleration_cov0 != -1.0
         accel = m.linear_acceleration_m_s2 if given else None
         self._take_truth(m.angular_velocity_rad_s, accel, m.frame_id)
 
-    def _on_truth_odometry(self, msg: Odometry) -> None:
+    def _on_truth_odometry(self, raw: bytes) -> None:
         # nav_msgs/Odometry: the twist is in child_frame_id, the body (sensor) frame.
-        w = msg.twist.twist.angular
-        self._take_truth((w.x, w.y, w.z), None, msg.child_frame_id)
+        try:
+            child, angular = odometry_twist_angular(raw)
+        except BagError as exc:
+            self._dropped_unreadable(exc)
+            return
+        self._take_truth(angular, None, child)
 
     def _count_dropped(self) -> None:
         self._counts["dropped"] += 1
@@ -277,7 +321,8 @@ class GyroSimNode(ConfiguredNode):
         self._command = rates_on_axes(rate_xyz, self._axis)[0]
         self._command_xyz = (float(rate_xyz[0]), float(rate_xyz[1]), float(rate_xyz[2]))
         self._have_command = True
-        self._truth_ns = self.get_clock().now().nanoseconds
+        # Taken at a tick: that tick's clock (an executor's callback reads the clock).
+        self._truth_ns = self._now_ns if self._now_ns else self._clock_ns()
         self._truth_received += 1
         if not self._frame_noted:
             self._frame_noted = True
@@ -316,7 +361,10 @@ class GyroSimNode(ConfiguredNode):
 
     # Output --------------------------------------------------------------------------------
     def _tick(self) -> None:
-        now = self.get_clock().now().nanoseconds
+        now = self._clock_ns()
+        self._now_ns = now
+        self._take_input()
+        self._now_ns = 0
         nxt = self._next_ns
         if nxt is None or now < nxt - self._period or now - nxt > _MAX_CATCH_UP_NS:
             if nxt is not None:
@@ -347,24 +395,21 @@ class GyroSimNode(ConfiguredNode):
             self._publish_axes(stamp_ns, self._unit)
             return
         s = self._sim.step(self._rate_at(stamp_ns), self.truth_acceleration_m_s2)
-        stamp = stamp_from_ns(stamp_ns)
-        f = self._freq
-        f.header.stamp = stamp
-        f.vector.x = s.lower_hz
-        f.vector.y = s.upper_hz
-        f.vector.z = float(s.whirl)
         # The temperature first: a compensating rate_estimator pairs it with the frequencies.
-        t = self._temp
-        t.header.stamp = stamp
-        t.temperature = kelvin_to_celsius(s.temperature_k)
-        _publish_heard(self._pub_temp, t)
-        _publish_heard(self._pub_freq, f)
-        a = self._applied
-        a.header.stamp = stamp
-        a.vector.x, a.vector.y, a.vector.z = applied_vector((s.rate_rad_s,), self._axis)
-        _publish_heard(self._pub_applied, a)
+        if self._pub_temp.heard:
+            self._pub_temp.pub.publish(
+                self._temp.fill(stamp_ns, kelvin_to_celsius(s.temperature_k))
+            )
+        if self._pub_freq.heard:
+            self._pub_freq.pub.publish(
+                self._freq.fill(stamp_ns, s.lower_hz, s.upper_hz, float(s.whirl))
+            )
+        if self._pub_applied.heard:
+            self._pub_applied.pub.publish(
+                self._applied.fill(stamp_ns, *applied_vector((s.rate_rad_s,), self._axis))
+            )
         if s.valid:
-            self._pub_imu.publish(self._imu.fill(stamp, s.rate_estimate_rad_s, s.rate_variance))
+            self._pub_imu.publish(self._imu.fill(stamp_ns, s.rate_estimate_rad_s, s.rate_variance))
             self._totals["published"] += 1
         else:
             self._counts["invalid"] += 1
@@ -478,19 +523,13 @@ class GyroSimNode(ConfiguredNode):
 
     # The three-axis unit (sensitive_axis xyz) ------------------------------------------------
     def _init_axes(self, frame_id: str) -> None:
-        self._freq_axes = tuple(Vector3Stamped() for _ in AXES)
-        for f in self._freq_axes:
-            f.header.frame_id = frame_id
         self._pub_freq_axes = tuple(
-            self.create_publisher(Vector3Stamped, f"modal_frequencies/{a}", SENSOR_QOS)
-            for a in AXES
+            SideTopic(self, Vector3Stamped, f"modal_frequencies/{a}", SENSOR_QOS) for a in AXES
         )
         self._last_axes: ThreeAxisSample | None = None
         self._invalid_axes = [0, 0, 0]
 
-    def _on_command_xyz(self, msg: Vector3Stamped) -> None:
-        v = msg.vector
-        value = (float(v.x), float(v.y), float(v.z))
+    def _on_command_xyz(self, value: Vector3) -> None:
         if not all(math.isfinite(c) for c in value):
             self._counts["dropped"] += 1
             self._totals["dropped"] += 1
@@ -512,19 +551,16 @@ class GyroSimNode(ConfiguredNode):
 
     def _publish_axes(self, stamp_ns: int, unit: ThreeAxisGyro) -> None:
         s = unit.step(*self._body_rate_at(stamp_ns), self.truth_acceleration_m_s2)
-        stamp = stamp_from_ns(stamp_ns)
-        t = self._temp
-        t.header.stamp = stamp
-        t.temperature = kelvin_to_celsius(s.temperature_k)
-        _publish_heard(self._pub_temp, t)
+        if self._pub_temp.heard:
+            self._pub_temp.pub.publish(
+                self._temp.fill(stamp_ns, kelvin_to_celsius(s.temperature_k))
+            )
         rates = [0.0, 0.0, 0.0]
         variances = [UNMEASURED_VARIANCE] * 3
-        for i, (g, f, pub) in enumerate(zip(s, self._freq_axes, self._pub_freq_axes, strict=True)):
-            f.header.stamp = stamp
-            f.vector.x = g.lower_hz
-            f.vector.y = g.upper_hz
-            f.vector.z = float(g.whirl)
-            _publish_heard(pub, f)
+        freq = self._freq
+        for i, (g, pub) in enumerate(zip(s, self._pub_freq_axes, strict=True)):
+            if pub.heard:
+                pub.pub.publish(freq.fill(stamp_ns, g.lower_hz, g.upper_hz, float(g.whirl)))
             if g.valid:
                 rates[i] = g.rate_estimate_rad_s
                 variances[i] = g.rate_variance
@@ -532,15 +568,13 @@ class GyroSimNode(ConfiguredNode):
                 self._invalid_axes[i] += 1
         valid = [g.valid for g in s]
         if any(valid):
-            imu = self._imu.fill_axes(
-                stamp, (rates[0], rates[1], rates[2]), (variances[0], variances[1], variances[2])
-            )
+            imu = self._imu.fill(stamp_ns, *rates, *variances)
             self._pub_imu.publish(imu)
             self._totals["published"] += 1
-        a = self._applied
-        a.header.stamp = stamp
-        a.vector.x, a.vector.y, a.vector.z = (g.rate_rad_s for g in s)
-        _publish_heard(self._pub_applied, a)
+        if self._pub_applied.heard:
+            self._pub_applied.pub.publish(
+                self._applied.fill(stamp_ns, s.x.rate_rad_s, s.y.rate_rad_s, s.z.rate_rad_s)
+            )
         if not all(valid):
             self._counts["invalid"] += 1
             self._totals["invalid"] += 1

@@ -21,7 +21,7 @@ from cberb_ros.bags import (
     encode_vector3_stamped,
     split_rows,
 )
-from cberb_ros.bags.cdr import imu_motion
+from cberb_ros.bags.cdr import imu_motion, odometry_twist_angular, vector3_stamped_vector
 
 STORE = get_typestore(Stores.ROS2_KILTED)
 Time = STORE.types["builtin_interfaces/msg/Time"]
@@ -164,6 +164,55 @@ def test_imu_motion_refuses_what_is_not_an_imu() -> None:
     for bad in (vector, b"", b"\x00\x01\x00\x00", b"\x07" * 400):
         with pytest.raises(BagError, match="not a CDR sensor_msgs/msg/Imu"):
             imu_motion(bad)
+
+
+@pytest.mark.parametrize("little_endian", [True, False])
+@pytest.mark.parametrize("length", range(14))
+def test_vector3_stamped_vector_reads_one_message(length: int, little_endian: bool) -> None:
+    """The command input's one-message reader against rosbags' serialiser."""
+    frame_id = "abcdefghijklm"[:length]
+    msg = Vector3Stamped(_header(7 * 10**9 + 3, frame_id), Vector3(0.25 + length, -1.5, 3e-9))
+    raw = bytes(STORE.serialize_cdr(msg, VECTOR3_STAMPED, little_endian=little_endian))
+    assert vector3_stamped_vector(raw) == (frame_id, (0.25 + length, -1.5, 3e-9))
+
+
+@pytest.mark.parametrize("little_endian", [True, False])
+@pytest.mark.parametrize("child", range(0, 14, 3))
+@pytest.mark.parametrize("length", range(0, 14))
+def test_odometry_twist_angular_reads_one_message(
+    length: int, child: int, little_endian: bool
+) -> None:
+    """The odometry input's reader: every padding of both frame ids, either byte order."""
+    types = STORE.types
+    Point = types["geometry_msgs/msg/Point"]
+    Pose = types["geometry_msgs/msg/Pose"]
+    PoseCov = types["geometry_msgs/msg/PoseWithCovariance"]
+    Twist = types["geometry_msgs/msg/Twist"]
+    TwistCov = types["geometry_msgs/msg/TwistWithCovariance"]
+    Odometry = types["nav_msgs/msg/Odometry"]
+    v = np.linspace(-4, 4, 85) + length
+    msg = Odometry(
+        _header(99, "abcdefghijklm"[:length]),
+        "nopqrstuvwxyz"[:child],
+        PoseCov(Pose(Point(*v[0:3].tolist()), Quaternion(*v[3:7].tolist())), v[7:43].copy()),
+        TwistCov(Twist(Vector3(*v[43:46].tolist()), Vector3(*v[46:49].tolist())), v[49:].copy()),
+    )
+    raw = bytes(STORE.serialize_cdr(msg, "nav_msgs/msg/Odometry", little_endian=little_endian))
+    assert odometry_twist_angular(raw) == ("nopqrstuvwxyz"[:child], tuple(v[46:49].tolist()))
+
+
+def test_one_message_readers_refuse_other_types() -> None:
+    t, xyz = np.array([1]), np.zeros((1, 3))
+    (vector,) = split_rows(encode_vector3_stamped(t, "imu_link", xyz))
+    imu = split_rows(
+        encode_imu(t, "imu_link", *np.split(np.zeros((1, 37)), [4, 13, 16, 25, 28], 1))
+    )
+    for bad in (imu[0], b"", b"\x00\x01\x00\x00", b"\x07" * 400):
+        with pytest.raises(BagError, match="not a CDR geometry_msgs/msg/Vector3Stamped"):
+            vector3_stamped_vector(bad)
+    for bad in (vector, imu[0], b"", b"\x00\x01\x00\x00" + b"\xff" * 20):
+        with pytest.raises(BagError, match="not a CDR nav_msgs/msg/Odometry"):
+            odometry_twist_angular(bad)
 
 
 def test_decode_falls_back_for_big_endian() -> None:

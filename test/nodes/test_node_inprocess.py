@@ -801,3 +801,25 @@ def test_xyz_driven_by_a_truth_imu(ros: Ros) -> None:
     s = model.step(1.0, -2.0, 3.0, (0.0, 0.0, 9.81))
     assert _rates(imu[-1]) == tuple(g.rate_estimate_rad_s for g in s)
     assert s.z.rate_estimate_rad_s != 3.0  # the force moved it
+
+
+def test_side_topics_follow_their_subscribers_and_the_input_is_taken_per_tick(ros: Ros) -> None:
+    """The side topics go out only while subscribed (the matched event keeps count), and the
+    rate input is taken at gyro_sim's ticks rather than by the executor."""
+    sim = ros.gyro_sim(noise=False)
+    imu = ros.collect(Imu, "imu/data_raw")
+    assert sim._sub not in list(sim.subscriptions)  # no executor services it ...
+    ros.command(x=1.5)
+    assert ros.spin_until(lambda: _settled(imu, 1.5, 0.01))  # ... yet the command is applied
+    side = (sim._pub_freq, sim._pub_temp, sim._pub_applied)
+    assert not any(t.heard for t in side)
+    freq: list[Vector3Stamped] = []
+    sub = ros.probe.create_subscription(Vector3Stamped, "modal_frequencies", freq.append, RELIABLE)
+    assert ros.spin_until(lambda: len(freq) >= 10, 10.0)
+    assert sim._pub_freq.heard and not sim._pub_temp.heard and not sim._pub_applied.heard
+    assert ros.spin_until(lambda: _stamp_ns(imu[-1]) > _stamp_ns(freq[-1]))
+    assert {_stamp_ns(m) for m in freq} <= {_stamp_ns(m) for m in imu}  # the same samples
+    ros.probe.destroy_subscription(sub)
+    assert ros.spin_until(lambda: not sim._pub_freq.heard, 10.0)
+    n = len(imu)
+    assert ros.spin_until(lambda: len(imu) > n + 20)  # imu/data_raw goes on regardless

@@ -178,10 +178,18 @@ def test_imu_truth_on_simulated_time_within_one_period(ros: Ros) -> None:
         advance(NS + k * period)
     assert all(m.vector.z == 0.0 for m in applied)  # no profile, no truth yet: at rest
 
+    # gyro_sim takes the truth at its sample ticks, so a message is only "arrived" once DDS
+    # has delivered it: the probe's own reader of the topic, in the same participant, shows
+    # that. The clock stays stopped meanwhile, so no tick can take it early.
+    delivered = ros.collect(Imu, "truth/imu")
+
     def send(msg: Imu) -> int:
-        """Publish with the clock stopped until gyro_sim has it; its arrival time (node clock)."""
-        before = sim.truth_messages
-        assert ros.spin_until(lambda: (truth.publish(msg), sim.truth_messages > before)[1], 5.0)
+        """Publish with the clock stopped until it is delivered; its arrival (node clock)."""
+        before = len(delivered)
+        taken = sim.truth_messages
+        truth.publish(msg)
+        assert ros.spin_until(lambda: len(delivered) > before, 5.0)
+        assert sim.truth_messages == taken  # no tick ran: the sample grid decides
         return sim.get_clock().now().nanoseconds
 
     # Off the sample grid: 1.2 s + 2.3 ms, stepped by 1 ms.
