@@ -58,6 +58,7 @@ from ..model.thermal import SILICON, ThermalProperties
 from .errors import FLICKER_FLOOR_PER_VARIANCE, build_error_model
 from .grades import arw_deg_per_sqrt_h, bias_deg_per_h, grade
 from .noise import NoiseSettings
+from .rectification import rest_split_std_hz, zero_rate_rectification_rad_s
 from .temperature import TemperatureSettings
 from .three_axis import AxesSetup
 
@@ -73,6 +74,7 @@ __all__ = [
 ]
 
 DEFAULT_RATE_RAD_S = 10.0
+DEFAULT_SAMPLE_RATE_HZ = 200.0
 MIN_RATE_RAD_S = 0.01
 # IEEE Std 952: a 1/f rate noise of coefficient B has the Allan floor sqrt(2 ln 2 / pi) B.
 FLICKER_ALLAN_FACTOR = math.sqrt(2.0 * math.log(2.0) / math.pi)
@@ -127,6 +129,8 @@ class Budget:
     sensitivities: dict[str, float] = field(default_factory=dict)
     amplitude: dict[str, dict[str, float]] = field(default_factory=dict)
     acceleration: dict[str, dict[str, Any]] = field(default_factory=dict)
+    rest_split_std_hz: float = 0.0
+    zero_rate_rectification_rad_s: float = 0.0
 
     @property
     def arw_rad_s_per_sqrt_hz(self) -> float:
@@ -174,6 +178,8 @@ class Budget:
                 self.scale_factor_temperature_coefficient_ppm_per_k
             ),
             "dead_band_rad_s_per_k": self.dead_band_rad_s_per_k,
+            "rest_split_std_hz": self.rest_split_std_hz,
+            "zero_rate_rectification_rad_s": self.zero_rate_rectification_rad_s,
             "dominant": self.dominant,
             "shares_at_1s": self.shares(),
             "grade": self.grade,
@@ -247,6 +253,7 @@ def budget_of(
         thermal=thermal_from(values),
         temperature=temperature_from(values),
         rate_rad_s=rate_rad_s,
+        sample_rate_hz=float(values.get("publish_rate", DEFAULT_SAMPLE_RATE_HZ)),
     )
 
 
@@ -257,8 +264,12 @@ def budget(
     thermal: ThermalProperties = SILICON,
     temperature: TemperatureSettings | None = None,
     rate_rad_s: float = DEFAULT_RATE_RAD_S,
+    sample_rate_hz: float = DEFAULT_SAMPLE_RATE_HZ,
 ) -> Budget:
     """Each source's predicted ARW, bias instability and rate random walk at this point.
+
+    ``sample_rate_hz`` only enters the zero-rate terms (``sensor.rectification``): the
+    bias references' white noise opens a rest split per sample, of variance growing with it.
 
     Raises:
         ParameterError: a rate that is not finite, not stable, or so close to zero that the
@@ -348,7 +359,14 @@ def budget(
         amp["frequency_shift_hz"][d] = amplitude_frequency_shift_hz(op, d, x0)
         amp["frequency_shift_hz_per_m"][d] = amplitude_frequency_shift_hz_per_m(op, d, x0)
         amp["rate_error_rad_s_per_m"][d] = amplitude_rate_error_rad_s(op, rate_rad_s, d, x0, 1.0)
+    rest_kw: dict[str, Any] = {
+        "thermal": thermal,
+        "temperature": temperature,
+        "sample_rate_hz": sample_rate_hz,
+    }
     return Budget(
+        rest_split_std_hz=rest_split_std_hz(op, noise, **rest_kw),
+        zero_rate_rectification_rad_s=zero_rate_rectification_rad_s(op, noise, **rest_kw),
         acceleration=_acceleration_terms(op, rate_rad_s, g_kp, g_kq, matched),
         amplitude=amp,
         rate_rad_s=rate_rad_s,

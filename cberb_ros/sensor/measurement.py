@@ -42,6 +42,7 @@ __all__ = ["FmGyroSimulator", "Measurement", "Sample"]
 
 _BLOCK = 1024  # rows of random numbers drawn at a time by ``step``
 _COLUMNS = 3  # white noise of the lower-mode tracker, of the upper-mode tracker, drift
+_REST_KEY = 2  # child key of the rest-whirl stream (0: trackers, 1: error sources)
 
 
 _T = TypeVar("_T")
@@ -131,9 +132,12 @@ class FmGyroSimulator:
     and the reported pair is the sorted tracked + noise + drift. The whirl sign is the model's
     (from the eigenvector) for the true lower mode; if noise swaps the two trackers' order it
     flips, because the reported lower mode is then the other one. At exactly zero rate the
-    ideal sensor reports 0 (undetermined); the noisy one reports the order of its trackers,
-    so at mode matching its estimate is unbiased around zero. The estimate is
-    ``RateEstimator.estimate`` (``invert_rate_unchecked``), the path ``rate_estimator`` uses.
+    modes do not whirl: the ideal sensor reports 0 (undetermined); the noisy one reports its
+    whirl detector's reading, +1 or -1 with equal odds from a stream of its own (then
+    flipped by a swap as above), so its estimate at rest is unbiased even where the error
+    sources reopen a rest split (a fixed +1 would read that split as a positive rate, see
+    ``sensor.rectification``). The estimate is ``RateEstimator.estimate``
+    (``invert_rate_unchecked``), the path ``rate_estimator`` uses.
 
     The physical error sources (``errors``): each tracker's white noise is its readout's and
     its mode's Brownian noise together; the bias references' deviations dV and the
@@ -156,7 +160,8 @@ class FmGyroSimulator:
         sample_rate_hz: sample rate, Hz.
         seed: seed of the random streams (None: fresh entropy). A SeedSequence (one gyro
             of a three-axis unit, ``three_axis.axis_seed``) seeds the trackers from its
-            child 0 and the error sources from its child 1.
+            child 0, the error sources from its child 1 and the whirl at rest from its
+            child 2; an integer seeds them from seed, (seed, 1) and (seed, 2).
         thermal: the material's temperature coefficients.
         temperature: the device's temperature, its sensor, compensation, tracking.
         sensitive_axis: the sensor-frame axis (x, y, z) of the device's beam and spin axis;
@@ -183,17 +188,25 @@ class FmGyroSimulator:
         self._acc_model: AccelerationModel | None = None
         self._acc_seen = acceleration_m_s2 is not None
         error_seed: int | np.random.SeedSequence | None = None
+        rest_seed: Any = None
         if isinstance(seed, np.random.SeedSequence):
             tracker_seed: int | np.random.SeedSequence | None = _child(seed, 0)
             error_seed = _child(seed, 1)
+            rest_seed = _child(seed, _REST_KEY)
         elif seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
             raise ParameterError(f"seed={seed!r}; allowed: an integer >= 0 or None")
         else:
             tracker_seed = error_seed = seed
+            rest_seed = None if seed is None else [seed, _REST_KEY]
         self._seed = error_seed
         self._rng = np.random.default_rng(tracker_seed)
         self._buffer = np.empty((0, _COLUMNS))
         self._pos = 0
+        # The whirl detector's reading at exactly zero rate: its own stream, drawn only for
+        # noisy samples at rest, so every other sample is what it would be without it.
+        self._rest_rng = np.random.default_rng(rest_seed)
+        self._rest_buffer = np.empty(0)
+        self._rest_pos = 0
         # Tracker states: signal (None: lock on the next sample), noise, drift.
         self._sig: tuple[float, float] | None = None
         self._noise_state = (0.0, 0.0)
@@ -355,6 +368,20 @@ class FmGyroSimulator:
         self._pos += 1
         return row
 
+    def _rest_whirl(self, n: int) -> NDArray[np.int8]:
+        """Next ``n`` whirl readings at rest, +1 or -1 with equal odds (buffered like
+        ``_draw``, so any split of the samples gives one stream)."""
+        left = self._rest_buffer.size - self._rest_pos
+        if n <= left:
+            u = self._rest_buffer[self._rest_pos : self._rest_pos + n]
+            self._rest_pos += n
+        else:
+            head = self._rest_buffer[self._rest_pos :]
+            self._rest_buffer = self._rest_rng.random(max(_BLOCK, n - left))
+            self._rest_pos = n - left
+            u = np.concatenate([head, self._rest_buffer[: n - left]])
+        return np.where(u < 0.5, 1, -1).astype(np.int8)
+
     # Samples -------------------------------------------------------------------------------
     def _clamp(self, rate: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         if not np.all(np.isfinite(rate)):
@@ -448,7 +475,7 @@ class FmGyroSimulator:
         self._noise_state = (float(n_lo), float(n_hi))
         lo = float((s_lo + n_lo) + self._drift)
         hi = float((s_hi + n_hi) + self._drift)
-        whirl = base if base != 0 else 1
+        whirl = base if base != 0 else int(self._rest_whirl(1)[0])
         if lo > hi:
             lo, hi, whirl = hi, lo, -whirl
         est, valid = self._estimator.estimate_scalar_at(lo, hi, whirl, sensed)
@@ -552,7 +579,10 @@ class FmGyroSimulator:
             swapped = a > b
             lo = np.where(swapped, b, a)
             hi = np.where(swapped, a, b)
-            nz = np.where(base == 0, 1, base)
+            nz = np.asarray(base, dtype=np.int8).copy()
+            rest = nz == 0
+            if np.any(rest):
+                nz[rest] = self._rest_whirl(int(np.count_nonzero(rest)))
             whirl = np.where(swapped, -nz, nz).astype(np.int8)
         est, ok = self._estimator.estimate_at(lo, hi, whirl, sensed)
         return Measurement(

@@ -1,0 +1,223 @@
+"""The estimate's mean near zero rate: Monte Carlo of the simulator against the closed forms.
+
+The simulator (trackers, whirl, error streams, estimator) and ``sensor.rectification`` (df/dV,
+the noise model's constants, Bessel and Gamma functions) are independent paths to the same
+number. The near-zero tests pair each rate with a reference rate of 1 rad/s on the same seed:
+the trackers' noise enters the estimate linearly with the same sign at both, so it cancels in
+the difference and leaves the detuning's share, which is the effect.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose, assert_array_equal
+
+from cberb_ros.bags.config import GyroConfig
+from cberb_ros.model import coupled_frequencies
+from cberb_ros.nodes.robot_chain import PRODUCT_GYRO
+from cberb_ros.sensor import FmGyroSimulator
+from cberb_ros.sensor.budget import budget_of
+from cberb_ros.sensor.estimation import split_std_hz
+from cberb_ros.sensor.rectification import (
+    dead_band_rectification_rad_s,
+    matched_slope_hz_per_rad_s,
+    near_zero_bias_rad_s,
+    rest_rectification_rad_s,
+    rest_split_std_hz,
+    zero_rate_rectification_rad_s,
+)
+from cberb_ros.sensor.settings import defaults
+
+FS_HZ = 200.0
+SAMPLES = 4000  # 20 s at 200 Hz
+REFERENCE_RAD_S = 1.0  # far enough from zero that its own share is 1e-9 rad/s
+MISMATCHED: Mapping[str, Any] = {"mode_match": False, "vdc_drive": 10.0}
+
+
+def _config(overrides: Mapping[str, Any]) -> GyroConfig:
+    return GyroConfig.from_parameters({**defaults(), "publish_rate": FS_HZ, **overrides})
+
+
+def _sim(config: GyroConfig, seed: int) -> FmGyroSimulator:
+    """gyro_sim's simulator for this configuration (``bags.simulate.make_simulator``), seeded."""
+    return FmGyroSimulator(
+        config.operating_point(),
+        config.noise,
+        sample_rate_hz=FS_HZ,
+        seed=seed,
+        thermal=config.thermal,
+        temperature=config.temperature,
+    )
+
+
+def _sigma_hz(config: GyroConfig, elapsed_s: float = 0.0) -> float:
+    return rest_split_std_hz(
+        config.operating_point(),
+        config.noise,
+        thermal=config.thermal,
+        temperature=config.temperature,
+        sample_rate_hz=FS_HZ,
+        elapsed_s=elapsed_s,
+    )
+
+
+@pytest.mark.parametrize(
+    ("overrides", "seeds", "rtol"),
+    [
+        # Without the loop the slow 1/f processes hold a different detuning per seed: the
+        # seed-to-seed spread is 3 % of the effect at 100 seeds, so 10 % is > 3 standard errors.
+        ({}, 100, 0.10),
+        # The loop removes the slow part; 20 seeds give a standard error of 0.5 %.
+        (PRODUCT_GYRO, 20, 0.02),
+    ],
+    ids=["default", "product"],
+)
+def test_near_zero_bias_matches_the_closed_form(
+    overrides: Mapping[str, Any], seeds: int, rtol: float
+) -> None:
+    config = _config(overrides)
+    rates = np.array([1e-5, 1e-4, 1e-3, 1e-2])
+    diff = np.empty((seeds, rates.size))
+    for seed in range(seeds):
+        ref = _sim(config, seed).simulate(np.full(SAMPLES, REFERENCE_RAD_S))
+        ref_err = float(np.mean(ref.rate_estimate_rad_s)) - REFERENCE_RAD_S
+        for j, rate in enumerate(rates):
+            m = _sim(config, seed).simulate(np.full(SAMPLES, rate))
+            # At the matched point no pair falls below the rest split: the floor never acts.
+            assert m.valid.all() and np.count_nonzero(m.rate_estimate_rad_s == 0.0) == 0
+            diff[seed, j] = float(np.mean(m.rate_estimate_rad_s)) - rate - ref_err
+    op = config.operating_point()
+    slope = matched_slope_hz_per_rad_s(op)
+    # Without the loop the references' random walk widens the detuning over the run.
+    elapsed = np.linspace(0.0, (SAMPLES - 1) / FS_HZ, 41)
+    closed = np.mean(
+        [
+            near_zero_bias_rad_s(rates, s, slope) - near_zero_bias_rad_s(REFERENCE_RAD_S, s, slope)
+            for s in (_sigma_hz(config, e) for e in elapsed)
+        ],
+        axis=0,
+    )
+    assert_allclose(diff.mean(axis=0), closed, rtol=rtol)
+    # The size the documentation quotes: 1.2e-4 rad/s at 1e-5 rad/s (default), 7.8e-5 (loop).
+    assert 5e-5 < closed[0] < 2e-4
+
+
+def test_negative_rates_mirror_positive_ones_bit_for_bit() -> None:
+    config = _config({})
+    for rate in (1e-4, 0.03):
+        up = _sim(config, 3).simulate(np.full(SAMPLES, rate))
+        down = _sim(config, 3).simulate(np.full(SAMPLES, -rate))
+        assert_array_equal(down.rate_estimate_rad_s, -up.rate_estimate_rad_s)
+        assert_array_equal(down.whirl, -up.whirl)
+
+
+@pytest.mark.parametrize("overrides", [{}, PRODUCT_GYRO], ids=["default", "product"])
+def test_the_estimate_at_exactly_zero_rate_is_unbiased(overrides: Mapping[str, Any]) -> None:
+    """Regression: a whirl fixed at +1 at rest read the detuning's split as +1.3e-4 rad/s."""
+    config = _config(overrides)
+    n = 400_000
+    m = _sim(config, 0).simulate(np.zeros(n))
+    est = m.rate_estimate_rad_s
+    # The whirl reading is independent of everything else, so the samples' signs are too
+    # and the mean's standard error is the rms over sqrt(n) (8.5e-6 rad/s here).
+    se = math.sqrt(float(np.mean(est**2)) / n)
+    assert abs(float(np.mean(est))) < 4.0 * se
+    slope = matched_slope_hz_per_rad_s(config.operating_point())
+    expected = rest_rectification_rad_s(_sigma_hz(config), slope)
+    assert expected > 10.0 * se  # what a fixed +1 would read: well outside the bound
+    assert abs(float(np.mean(m.whirl == 1)) - 0.5) < 4.0 * 0.5 / math.sqrt(n)
+
+
+def test_without_tracker_noise_the_rest_reading_is_the_detuning_with_a_fair_sign() -> None:
+    config = _config({"white_noise_hz_per_sqrt_hz": 0.0, "thermomechanical_noise": False})
+    m = _sim(config, 1).simulate(np.zeros(40_000))
+    est = m.rate_estimate_rad_s
+    slope = matched_slope_hz_per_rad_s(config.operating_point())
+    # No tracker noise: no swaps, so the sign is the whirl reading and |estimate| the split.
+    assert_array_equal(np.sign(est), m.whirl)
+    assert_allclose(np.abs(est), (m.upper_hz - m.lower_hz) / slope, rtol=1e-6)
+    # Mean |estimate|: sigma sqrt(2/pi) / S; the slow processes of one seed spread it by ~15 %.
+    assert_allclose(
+        np.mean(np.abs(est)), rest_rectification_rad_s(_sigma_hz(config), slope), rtol=0.3
+    )
+    assert abs(float(np.mean(est))) < 4.0 * math.sqrt(float(np.mean(est**2)) / est.size)
+
+
+def test_rest_samples_are_the_same_split_any_way() -> None:
+    """The rest whirl's own stream: step and simulate, however split, give one record."""
+    config = _config({})
+    rng = np.random.default_rng(5)
+    rates = np.where(rng.random(3000) < 0.5, 0.0, 0.2)
+    whole = _sim(config, 9).simulate(rates)
+    parts = _sim(config, 9)
+    chunks = [parts.simulate(rates[:7]), parts.simulate(rates[7:1500])]
+    steps = [parts.step(float(r)) for r in rates[1500:1600]]
+    chunks.append(parts.simulate(rates[1600:]))
+    stepped = np.array([s.rate_estimate_rad_s for s in steps])
+    est = np.concatenate([chunks[0].rate_estimate_rad_s, chunks[1].rate_estimate_rad_s, stepped])
+    est = np.concatenate([est, chunks[2].rate_estimate_rad_s])
+    whirl = np.concatenate(
+        [chunks[0].whirl, chunks[1].whirl, np.array([s.whirl for s in steps]), chunks[2].whirl]
+    )
+    assert_array_equal(est, whole.rate_estimate_rad_s)
+    assert_array_equal(whirl, whole.whirl)
+
+
+def test_at_the_mismatched_point_the_tracker_noise_rectifies() -> None:
+    config = _config(MISMATCHED)
+    op = config.operating_point()
+    rate = 1e-4  # deep in the dead band: its own split is 5e-12 Hz
+    means, zeros = [], []
+    for seed in range(20):
+        m = _sim(config, seed).simulate(np.full(SAMPLES, rate))
+        means.append(float(np.mean(m.rate_estimate_rad_s)))
+        zeros.append(float(np.mean(m.rate_estimate_rad_s == 0.0)))
+        assert m.valid.all()
+    expected = zero_rate_rectification_rad_s(
+        op,
+        config.noise,
+        thermal=config.thermal,
+        temperature=config.temperature,
+        sample_rate_hz=FS_HZ,
+    )
+    # The spread over 20 seeds is 0.5 % of the mean.
+    assert_allclose(np.mean(means), expected, rtol=0.02)
+    assert 0.7 < expected < 0.85
+    # Half the pairs fall below the rest split and the floor reads them as 0.
+    assert_allclose(np.mean(zeros), 0.5, atol=0.01)
+
+
+def test_the_budget_reports_the_zero_rate_rectification() -> None:
+    values = {**defaults(), **PRODUCT_GYRO}
+    b = budget_of(values).as_dict()
+    config = _config(PRODUCT_GYRO)
+    slope = matched_slope_hz_per_rad_s(config.operating_point())
+    assert_allclose(b["rest_split_std_hz"], _sigma_hz(config), rtol=1e-12)
+    assert_allclose(
+        b["zero_rate_rectification_rad_s"],
+        rest_rectification_rad_s(_sigma_hz(config), slope),
+        rtol=1e-12,
+    )
+    # The limit of the near-zero form just above zero.
+    assert_allclose(
+        near_zero_bias_rad_s(1e-12, _sigma_hz(config), slope),
+        b["zero_rate_rectification_rad_s"],
+        rtol=1e-6,
+    )
+    mismatched = _config(MISMATCHED)
+    op = mismatched.operating_point()
+    noise_hz = split_std_hz(op, mismatched.noise, 300.0, FS_HZ)
+    assert_allclose(
+        budget_of({**defaults(), **MISMATCHED}).as_dict()["zero_rate_rectification_rad_s"],
+        dead_band_rectification_rad_s(
+            float(coupled_frequencies(op, 0.0).split_hz),
+            math.hypot(noise_hz, _sigma_hz(mismatched)),
+            matched_slope_hz_per_rad_s(op),
+        ),
+        rtol=1e-9,
+    )
