@@ -17,7 +17,10 @@ rate whose Coriolis split equals the rest split that one kelvin reopens.
 
 Near mode matching at exactly zero rate the response to a stiffness error is not linear
 (the split there is |detuning|): the budget holds at rates where the Coriolis split
-dominates the detuning the sources cause, which 10 rad/s is for the defaults.
+dominates the detuning the sources cause, which 10 rad/s is for the defaults. Below that the
+estimate rectifies the detuning: ``rest_split_std_hz`` and ``zero_rate_rectification_rad_s``
+(``sensor.rectification``, at the sample rate) give its size, the step of the mean estimate
+across zero rate.
 
 Acceleration (``model.acceleration``; device axes axial, sense, drive; a specific force as
 an accelerometer reads it): ``g_sensitivity_rad_s_per_m_s2`` is the first-order rate error

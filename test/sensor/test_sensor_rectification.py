@@ -18,8 +18,10 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
 from cberb_ros.bags.config import GyroConfig
+from cberb_ros.bags.simulate import make_unit
 from cberb_ros.model import coupled_frequencies
 from cberb_ros.nodes.robot_chain import PRODUCT_GYRO
+from cberb_ros.robot.trajectory import standard_trajectory
 from cberb_ros.sensor import FmGyroSimulator
 from cberb_ros.sensor.budget import budget_of
 from cberb_ros.sensor.estimation import split_std_hz
@@ -102,7 +104,9 @@ def test_near_zero_bias_matches_the_closed_form(
         ],
         axis=0,
     )
-    assert_allclose(diff.mean(axis=0), closed, rtol=rtol)
+    measured = diff.mean(axis=0)
+    print(f"near-zero bias at {rates} rad/s: {measured} (closed form {closed})")  # pytest -s
+    assert_allclose(measured, closed, rtol=rtol)
     # The size the documentation quotes: 1.2e-4 rad/s at 1e-5 rad/s (default), 7.8e-5 (loop).
     assert 5e-5 < closed[0] < 2e-4
 
@@ -186,6 +190,7 @@ def test_at_the_mismatched_point_the_tracker_noise_rectifies() -> None:
         sample_rate_hz=FS_HZ,
     )
     # The spread over 20 seeds is 0.5 % of the mean.
+    print(f"mismatched step: {np.mean(means):.4f} rad/s (closed form {expected:.4f})")
     assert_allclose(np.mean(means), expected, rtol=0.02)
     assert 0.7 < expected < 0.85
     # Half the pairs fall below the rest split and the floor reads them as 0.
@@ -221,3 +226,34 @@ def test_the_budget_reports_the_zero_rate_rectification() -> None:
         ),
         rtol=1e-9,
     )
+
+
+def test_the_ahrs_script_at_rest_reads_no_mean_rate() -> None:
+    """The symptom: `cberb ahrs`'s three-axis gyro (installed config, no acceleration) on the
+    120 s script at 100 Hz, whose yaw rate is exactly 0 for 75 % of it. A whirl fixed at +1
+    at rest read +0.0033 deg/s on z averaged over the run, 0.75 x the step across zero."""
+    fs = 100.0
+    t = np.arange(int(120.0 * fs)) / fs
+    rate = standard_trajectory(120.0).at(t).angular_velocity_rad_s
+    assert_allclose(np.mean(rate[:, 2] == 0.0), 0.75, atol=1e-3)
+    errors = []
+    for seed in range(40):
+        config = GyroConfig.from_parameters(
+            {
+                **defaults(),
+                **PRODUCT_GYRO,
+                "sensitive_axis": "xyz",
+                "publish_rate": fs,
+                "seed": seed,
+            }
+        )
+        z = make_unit(config).simulate(rate)[2]
+        errors.append(float(np.mean(z.rate_estimate_rad_s - rate[:, 2])))
+    mean = float(np.mean(errors))
+    se = float(np.std(errors, ddof=1)) / math.sqrt(len(errors))
+    print(
+        f"z mean error over the script: {math.degrees(mean):+.5f} +- {math.degrees(se):.5f} deg/s"
+    )
+    assert abs(mean) < 4.0 * se
+    b = budget_of({**defaults(), **PRODUCT_GYRO, "publish_rate": fs})
+    assert 0.75 * b.zero_rate_rectification_rad_s > 6.0 * se  # a fixed +1 would fail
