@@ -191,6 +191,7 @@ class ImuMotion(NamedTuple):
 
 _ENDIAN = {b"\x00\x01": "<", b"\x00\x00": ">"}  # CDR little- and big-endian encapsulation
 _IMU_MOTION = {e: struct.Struct(f"{e}3d9d3d9d") for e in _ENDIAN.values()}
+_UINT32 = {e: struct.Struct(f"{e}I") for e in _ENDIAN.values()}
 _IMU_MOTION_AT = 8 * (4 + 9)  # angular velocity after orientation and its covariance
 
 
@@ -204,7 +205,7 @@ def _after_header(payload: bytes, what: str, n_f64: int) -> tuple[str, int, str]
     if endian is None or len(payload) < 16:
         msg = f"not a CDR {what} ({len(payload)} bytes, header {payload[:4]!r})"
         raise BagError(msg)
-    (length,) = struct.unpack_from(f"{endian}I", payload, 12)
+    (length,) = _UINT32[endian].unpack_from(payload, 12)
     start = 4 + ((12 + length + 7) & ~7)
     if length == 0 or len(payload) < start + 8 * n_f64:
         msg = f"not a CDR {what} ({len(payload)} bytes, frame_id length {length})"

@@ -321,12 +321,21 @@ class VarianceCache:
         self._var = 0.0
         self._at: float | None = None
 
-    def variance(self, rate_rad_s: float, lower_hz: float, upper_hz: float) -> float:
-        """Variance (rad^2/s^2) at this rate, whose pair is (lower_hz, upper_hz)."""
+    def due(self, rate_rad_s: float) -> bool:
+        """The rule says recompute at this rate (else :attr:`value` stands)."""
         a = abs(rate_rad_s)
         at = self._at
         slack = self._var**0.5 if self._measured else 0.0
-        if at is None or abs(a - at) > VARIANCE_REFRESH_REL * max(a, at) + slack:
+        return at is None or abs(a - at) > VARIANCE_REFRESH_REL * max(a, at) + slack
+
+    @property
+    def value(self) -> float:
+        """The variance last computed (0 before the first)."""
+        return self._var
+
+    def variance(self, rate_rad_s: float, lower_hz: float, upper_hz: float) -> float:
+        """Variance (rad^2/s^2) at this rate, whose pair is (lower_hz, upper_hz)."""
+        if self.due(rate_rad_s):
             self._var = self.estimator.variance_scalar(lower_hz, upper_hz)
-            self._at = a
+            self._at = abs(rate_rad_s)
         return self._var

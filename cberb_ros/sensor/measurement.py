@@ -199,7 +199,10 @@ class FmGyroSimulator:
         self._noise_state = (0.0, 0.0)
         self._drift = 0.0
         self._last_rate: float | None = None
-        self._last_true: tuple[float, float, int, float] = (0.0, 0.0, 0, 0.0)
+        # At the last rate: (whirl sign, variance), the nominal pair (None: not solved yet,
+        # a perturbed sample re-solves its own), (applied rate, clamped).
+        self._last_true: tuple[int, float] = (0, 0.0)
+        self._last_pair: tuple[float, float] | None = None
         self._last_applied: tuple[float, bool] = (0.0, False)
         self._ideal: Sample | None = None
         self._op = op
@@ -387,21 +390,16 @@ class FmGyroSimulator:
                 raise ParameterError(f"rate_rad_s={rate!r} is not finite; allowed: a finite rate")
             top = self._max_rate
             r = min(max(rate, -top), top)
-            c = self._op.coefficients
-            pair = frequency_pair_scalar(c, self._op.time_ref_s, r, c.k_p, c.k_q)
-            if pair is None:  # unstable (clamping keeps the rate out of it): the general path
-                sweep = coupled_frequencies(self._op, np.array([r]))
-                pair = (float(sweep.lower_hz[0]), float(sweep.upper_hz[0]))
-            f_lo, f_hi = pair
-            wg = r * c.g
-            base = (wg > 0) - (wg < 0)
-            var = self._variance.variance(r, f_lo, f_hi)
-            self._last_true = (f_lo, f_hi, base, var)
+            wg = r * self._op.coefficients.g
             self._last_rate = rate
             self._last_applied = (r, abs(rate) > top)
+            self._last_pair = None
             self._ideal = None
+            cache = self._variance
+            var = cache.variance(r, *self._nominal_pair(r)) if cache.due(r) else cache.value
+            self._last_true = ((wg > 0) - (wg < 0), var)
         applied, clamped = self._last_applied
-        f_lo, f_hi, base, var = self._last_true
+        base, var = self._last_true
         noisy = self._noise.enabled
         acc = self._acc_const if acceleration_m_s2 is None else acceleration_m_s2
         shift: tuple[float, float] | None = None
@@ -414,6 +412,7 @@ class FmGyroSimulator:
             shift = self._shift().shift(ax, ay, az)
         if not (noisy or self._perturbed or shift is not None):
             if self._ideal is None:
+                f_lo, f_hi = self._nominal_pair(applied)
                 est, ok = self._estimator.estimate_scalar(f_lo, f_hi, base)
                 self._ideal = Sample(applied, f_lo, f_hi, base, est, ok, var, clamped, self._t_base)
             return self._ideal
@@ -427,10 +426,10 @@ class FmGyroSimulator:
             (k - self._t_k0) / self._fs
         )
         sensed = _via_celsius(temp + tn) if sensed_k is None else sensed_k
+        pair = None
         if self._perturbed or shift is not None:
             pair = self._perturbed_pair(applied, dvs, dvd, temp, shift)
-            if pair is not None:
-                f_lo, f_hi = pair
+        f_lo, f_hi = self._nominal_pair(applied) if pair is None else pair
         if not noisy:
             est, ok = self._estimator.estimate_scalar_at(f_lo, f_hi, base, sensed)
             return Sample(applied, f_lo, f_hi, base, est, ok, var, clamped, sensed)
@@ -453,6 +452,18 @@ class FmGyroSimulator:
             lo, hi, whirl = hi, lo, -whirl
         est, valid = self._estimator.estimate_scalar_at(lo, hi, whirl, sensed)
         return Sample(applied, lo, hi, whirl, est, valid, var, clamped, sensed)
+
+    def _nominal_pair(self, applied_rad_s: float) -> tuple[float, float]:
+        """The unperturbed (lower, upper) Hz at the current applied rate, solved once per rate."""
+        pair = self._last_pair
+        if pair is None:
+            c = self._op.coefficients
+            pair = frequency_pair_scalar(c, self._op.time_ref_s, applied_rad_s, c.k_p, c.k_q)
+            if pair is None:  # unstable (clamping keeps the rate out of it): the general path
+                sweep = coupled_frequencies(self._op, np.array([applied_rad_s]))
+                pair = (float(sweep.lower_hz[0]), float(sweep.upper_hz[0]))
+            self._last_pair = pair
+        return pair
 
     def _perturbed_pair(
         self,

@@ -271,6 +271,9 @@ def test_odometry_truth_in_the_child_frame_bad_truth_dropped_and_clamped(ros: Ro
     assert ros.spin_until(lambda: imu[-1].angular_velocity.y == pytest.approx(1.5, rel=1e-6))
     assert sim.truth_acceleration_m_s2 is None  # odometry carries no acceleration
     i0 = len(applied)
+    # gyro_sim takes the latest message at each tick (keep-last 1): the good one stops, so
+    # that no bad message is overwritten before a tick takes it.
+    ros.keep_publishing(pub, None)
     for bad in (math.nan, math.inf, -math.inf):
         b = Odometry()
         b.twist.twist.angular.y = bad
@@ -371,3 +374,34 @@ def test_input_is_read_only_checked_and_the_profile_drives_until_truth(ros: Ros)
     assert abs(want - 0.5) > 0.1
     assert ros.spin_until(lambda: imu[-1].angular_velocity.x == pytest.approx(want, rel=1e-12))
     assert sim.truth_acceleration_m_s2 == (0.0, 0.0, 9.81)
+
+
+def test_use_sim_time_switched_live_moves_the_stamps_to_the_clock_topic(ros: Ros) -> None:
+    """The tick reads the system clock directly only while simulated time is off: switching
+    ``use_sim_time`` at run time moves the samples onto /clock and back."""
+    sim = ros.gyro_sim(noise=False, publish_rate=200.0)
+    imu = ros.collect(Imu, "imu/data_raw")
+    clock = ros.probe.create_publisher(Clock, "clock", 10)
+    assert ros.spin_until(lambda: len(imu) >= 5)
+    assert abs(_stamp_ns(imu[-1]) - time.time_ns()) < 2 * NS  # the system clock
+    assert sim.set_parameters([Parameter("use_sim_time", value=True)])[0].successful
+    n = len(imu)
+    t = [42 * NS]
+
+    def on_sim_clock() -> bool:
+        """Step the simulated clock a period whenever the samples have caught up with it."""
+        near = len(imu) > n and abs(_stamp_ns(imu[-1]) - t[0]) <= 10_000_000
+        if near and t[0] >= 43 * NS:
+            return True
+        if near or len(imu) == n:
+            t[0] += 5_000_000
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(t[0], NS)
+        clock.publish(msg)
+        return False
+
+    assert ros.spin_until(on_sim_clock, 20.0), "samples not on the simulated clock"
+    stamps = [_stamp_ns(m) for m in imu[n:]]
+    assert all(s < 44 * NS for s in stamps[1:]) and len(stamps) > 100
+    assert sim.set_parameters([Parameter("use_sim_time", value=False)])[0].successful
+    assert ros.spin_until(lambda: abs(_stamp_ns(imu[-1]) - time.time_ns()) < 2 * NS, 5.0)
