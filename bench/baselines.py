@@ -7,7 +7,10 @@
 least a node publishing at that rate can do. With ``--follow`` it also subscribes
 ``spin_rate_cmd`` (``geometry_msgs/Vector3Stamped``), and each sample carries the latest
 command's x in ``angular_velocity.x`` and the tick's system time in its stamp: the least a
-node reflecting commands can do, the baseline for command-to-output latency.
+node reflecting commands can do, the baseline for command-to-output latency. With
+``--truth`` it subscribes ``truth/imu`` (``sensor_msgs/Imu``, best effort keep-last 1, as
+gyro_sim's truth input) in the usual way, a callback per message, and each sample carries
+the latest truth's angular velocity: the least a Python node following a 1 kHz truth does.
 ``republish`` subscribes ``modal_frequencies`` (``Vector3Stamped``) and publishes each
 message as an ``Imu`` on ``rate_estimate``, header (stamp) copied, vector in
 ``angular_velocity``.
@@ -33,7 +36,7 @@ def _qos(reliable: bool, depth: int = 100) -> Any:
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=r)
 
 
-def timer_node(rate_hz: float, follow: bool) -> Any:
+def timer_node(rate_hz: float, follow: bool, truth: bool = False) -> Any:
     from rclpy.node import Node
     from sensor_msgs.msg import Imu
 
@@ -42,6 +45,14 @@ def timer_node(rate_hz: float, follow: bool) -> Any:
     msg = Imu()
     msg.header.frame_id = "imu"
     publish = pub.publish
+    if truth:
+        av = msg.angular_velocity
+
+        def on_truth(t: Any) -> None:
+            w = t.angular_velocity
+            av.x, av.y, av.z = w.x, w.y, w.z
+
+        node.create_subscription(Imu, "truth/imu", on_truth, _qos(False, depth=1))
     if not follow:
         node.create_timer(1.0 / rate_hz, lambda: publish(msg))
         return node
@@ -95,12 +106,16 @@ def main(argv: list[str] | None = None) -> None:
     p = sub.add_parser("timer")
     p.add_argument("--rate", type=float, default=1000.0, help="publish rate, Hz")
     p.add_argument("--follow", action="store_true", help="reflect spin_rate_cmd x, stamp ticks")
+    p.add_argument("--truth", action="store_true", help="subscribe truth/imu, reflect its rate")
     _measure.add_executor_arg(p)
     p = sub.add_parser("republish")
     _measure.add_executor_arg(p)
     args = ap.parse_args(ros_args)
     rclpy.init(args=["x", *argv])
-    node = timer_node(args.rate, args.follow) if args.kind == "timer" else republish_node()
+    if args.kind == "timer":
+        node = timer_node(args.rate, args.follow, args.truth)
+    else:
+        node = republish_node()
     _measure.spin(node, args.executor)
 
 

@@ -82,9 +82,12 @@ class Case:
     meta: dict[str, Any] = field(default_factory=dict)
 
 
-def bare_timer(rate: float, executor: str, *, follow: bool = False) -> list[str]:
+def bare_timer(
+    rate: float, executor: str, *, follow: bool = False, truth: bool = False
+) -> list[str]:
     argv = [PY, os.path.join(HERE, "baselines.py"), "timer", "--rate", str(rate)]
-    return [*argv, "--executor", executor, *(["--follow"] if follow else [])]
+    flags = (["--follow"] if follow else []) + (["--truth"] if truth else [])
+    return [*argv, "--executor", executor, *flags]
 
 
 NODE_CMD = {"gyro_sim": _script("gyro_sim"), "rate_estimator": _script("rate_estimator")}

@@ -10,6 +10,12 @@ adjacent in time (drifting load hits both alike), medians over ``--repeat``:
   xyz     the three-axis gyro_sim (``sensitive_axis:=xyz``, ``profile:=sine``) vs the
           one-axis one: CPU <= 1.3x (run where ``sensitive_axis`` takes ``xyz``).
 
+And, without a target, what following a 1 kHz truth costs any Python node:
+
+  follow  the bare timer that also subscribes ``truth/imu`` (a callback per message) vs the
+          bare timer, both with the feeder running.
+  imu/follow  gyro_sim ``input:=imu`` vs that bare follower.
+
 The cases run as bench_nodes.py runs its own (one process a node, a listener, psutil CPU
 over the window). The per-sample cost at a new rate is ``bench_nodes.py --tick-costs``.
 
@@ -47,6 +53,13 @@ def build_cases(executor: str) -> list[Case]:
         Case(f"gyro_sim-sine@{r}", gyro_sim(RATE_HZ, "profile:=sine"), "imu/data_raw", RATE_HZ),
         Case(f"bare-truth@{r}", bare_timer(RATE_HZ, executor), "imu/data_raw", RATE_HZ, truth=True),
         Case(
+            f"bare-follow-truth@{r}",
+            bare_timer(RATE_HZ, executor, truth=True),
+            "imu/data_raw",
+            RATE_HZ,
+            truth=True,
+        ),
+        Case(
             f"gyro_sim-imu@{r}",
             gyro_sim(RATE_HZ, "input:=imu"),
             "imu/data_raw",
@@ -80,10 +93,12 @@ def summarise(results: list[dict[str, Any]]) -> dict[str, Any]:
         return _median(by.get(f"{name}@{r}", []), "rate_hz")
 
     out: dict[str, Any] = {}
-    pairs = {
+    pairs: dict[str, tuple[str, str, float | None]] = {
         "sine": ("gyro_sim-sine", "bare", TARGET_CPU_RATIO),
         "imu": ("gyro_sim-imu", "bare-truth", TARGET_CPU_RATIO),
         "xyz": ("gyro_sim-xyz-sine", "gyro_sim-sine", TARGET_XYZ_RATIO),
+        "follow": ("bare-follow-truth", "bare-truth", None),
+        "imu/follow": ("gyro_sim-imu", "bare-follow-truth", None),
     }
     for key, (node, base, target) in pairs.items():
         if f"{node}@{r}" not in by or f"{base}@{r}" not in by:
@@ -98,7 +113,7 @@ def summarise(results: list[dict[str, Any]]) -> dict[str, Any]:
             "baseline_rate_hz": rate(base),
             "cpu_ratio": ratio,
             "target": target,
-            "pass": bool(ratio <= target),
+            "pass": None if target is None else bool(ratio <= target),
         }
     return out
 
@@ -132,14 +147,15 @@ def main(argv: list[str] | None = None) -> int:
     summary = summarise(results)
     print(f"\ngyro_sim at {RATE_HZ:g} Hz, a new rate every sample (CPU % of one core, medians)")
     print(
-        f"{'case':8s} {'node':>18s} {'baseline':>14s} {'node %':>7s} {'base %':>7s} "
+        f"{'case':10s} {'node':>18s} {'baseline':>17s} {'node %':>7s} {'base %':>7s} "
         f"{'ratio':>6s} {'target':>6s}  verdict"
     )
     for key, v in summary.items():
+        target = "-" if v["target"] is None else f"{v['target']:.2f}"
+        verdict = {None: "-", True: "ok", False: "MISS"}[v["pass"]]
         print(
-            f"{key:8s} {v['node']:>18s} {v['baseline']:>14s} {v['node_cpu_percent']:7.1f} "
-            f"{v['baseline_cpu_percent']:7.1f} {v['cpu_ratio']:6.2f} {v['target']:6.2f}  "
-            f"{'ok' if v['pass'] else 'MISS'}"
+            f"{key:10s} {v['node']:>18s} {v['baseline']:>17s} {v['node_cpu_percent']:7.1f} "
+            f"{v['baseline_cpu_percent']:7.1f} {v['cpu_ratio']:6.2f} {target:>6s}  {verdict}"
         )
     if args.json:
         with open(args.json, "w") as f:

@@ -195,22 +195,69 @@ def replay_cli(bag: Path) -> dict[str, Any]:
 
 
 class Probe:
-    """A node in a private context on ``domain``, with one executor and deadline-bound waits."""
+    """A node in a private context on ``domain``, with one executor and deadline-bound waits.
 
-    def __init__(self, domain: int, name: str = "probe") -> None:
+    With ``namespace`` it is also the harness of in-process tests: the nodes under test join
+    its executor (``add``) in that namespace with ``node_kwargs`` (which keeps /clock private
+    to the namespace too), ``collect`` gathers a topic, ``keep_publishing`` repeats a message
+    every 50 ms.
+    """
+
+    def __init__(self, domain: int, name: str = "probe", namespace: str | None = None) -> None:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
 
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain)
-        self.node = Node(name, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
+        self.ns = namespace or ""
+        self.nodes: list[Any] = []
+        self.node = self.add(Node(name, namespace=namespace, context=self.context))
+        self._repeat: list[tuple[Any, Any]] = []
+        self.node.create_timer(0.05, self._republish)
+
+    def add(self, node: Any) -> Any:
+        """Spin ``node`` with the probe; it is destroyed at ``close``."""
+        self.executor.add_node(node)
+        self.nodes.append(node)
+        return node
+
+    def node_kwargs(self, params: dict[str, Any]) -> dict[str, Any]:
+        """Keyword arguments of a node under test: this context and namespace, ``params``."""
+        from rclpy.parameter import Parameter
+
+        return {
+            "context": self.context,
+            "namespace": self.ns or None,
+            "parameter_overrides": [Parameter(k, value=v) for k, v in params.items()],
+            # The simulated clock stays private to this test.
+            "cli_args": ["--ros-args", "-r", f"/clock:={self.ns}/clock"],
+        }
+
+    def collect(self, msg_type: Any, topic: str, qos: Any = None) -> list[Any]:
+        """Every message of ``topic`` from now on (reliable, depth 1000 by default)."""
+        if qos is None:
+            from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+            qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        out: list[Any] = []
+        self.node.create_subscription(msg_type, topic, out.append, qos)
+        return out
+
+    def keep_publishing(self, pub: Any, msg: Any | None) -> None:
+        """Publish ``msg`` on ``pub`` now and every 50 ms (None: stop)."""
+        self._repeat = [] if msg is None else [(pub, msg)]
+        self._republish()
+
+    def _republish(self) -> None:
+        for pub, msg in self._repeat:
+            pub.publish(msg)
 
     def close(self) -> None:
         self.executor.shutdown(timeout_sec=1.0)
-        self.node.destroy_node()
+        for node in self.nodes:
+            node.destroy_node()
         self.context.try_shutdown()
 
     def __enter__(self) -> Probe:
@@ -240,6 +287,14 @@ class Probe:
         assert self.spin_until(future.done, timeout), f"{client.srv_name} did not answer"
         return future.result()
 
+    def call_once(self, srv_type: Any, name: str, request: Any, timeout: float = 10.0) -> Any:
+        """One call of service ``name`` through a client made for it and destroyed after."""
+        client = self.client(srv_type, name, timeout)
+        try:
+            return self.call(client, request, timeout)
+        finally:
+            self.node.destroy_client(client)
+
     def set_params(self, client: Any, params: dict[str, Any]) -> list[Any]:
         """Through a SetParameters client: one result per parameter, in order."""
         from rcl_interfaces.srv import SetParameters
@@ -252,7 +307,16 @@ class Probe:
 
 
 def diag_values(status: Any) -> dict[str, str]:
-    return {kv.key: kv.value for kv in status.values}
+    """A DiagnosticStatus's key-value pairs ({} for None)."""
+    return {} if status is None else {kv.key: kv.value for kv in status.values}
+
+
+def latest_status(msgs: Iterable[Any], prefix: str) -> Any:
+    """The newest DiagnosticStatus named ``prefix...`` in a list of DiagnosticArray, or None."""
+    for m in reversed(list(msgs)):
+        for s in statuses(m, prefix):
+            return s
+    return None
 
 
 def statuses(msg: Any, prefix: str) -> list[Any]:

@@ -9,8 +9,7 @@ from __future__ import annotations
 import itertools
 import math
 import os
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -18,12 +17,11 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
+from _rosutil import Probe, latest_status  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from geometry_msgs.msg import Vector3Stamped  # noqa: E402
 from rcl_interfaces.msg import SetParametersResult  # noqa: E402
 from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
@@ -52,101 +50,51 @@ def _stamp_ns(msg: Any) -> int:
     return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
 
 
-class Ros:
-    """Private context, one executor, a probe node and the nodes under test."""
+class Ros(Probe):
+    """The probe's harness in a fresh namespace, and the nodes under test."""
 
     def __init__(self) -> None:
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=DOMAIN)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.ns = f"/cberb_test_{os.getpid()}_{next(_serial)}"
-        self.nodes: list[Node] = []
-        self.probe = self.add(Node("probe", namespace=self.ns, context=self.context))
-        self._cmd_pub = self.probe.create_publisher(Vector3Stamped, "spin_rate_cmd", 10)
-        self._cmd: Vector3Stamped | None = None
-        self.probe.create_timer(0.05, self._republish)
-
-    def add(self, node: Node) -> Any:
-        self.executor.add_node(node)
-        self.nodes.append(node)
-        return node
+        super().__init__(DOMAIN, namespace=f"/cberb_test_{os.getpid()}_{next(_serial)}")
+        self.probe = self.node
+        self._cmd_pub = self.node.create_publisher(Vector3Stamped, "spin_rate_cmd", 10)
 
     def _kwargs(self, params: dict[str, Any]) -> dict[str, Any]:
-        return {
-            "context": self.context,
-            "namespace": self.ns,
-            "parameter_overrides": [Parameter(k, value=v) for k, v in params.items()],
-            # The simulated clock stays private to this test.
-            "cli_args": ["--ros-args", "-r", f"/clock:={self.ns}/clock"],
-        }
+        return self.node_kwargs(params)
 
     def gyro_sim(self, **params: Any) -> GyroSimNode:
-        return self.add(GyroSimNode(**self._kwargs(params)))
+        return self.add(GyroSimNode(**self.node_kwargs(params)))
 
     def rate_estimator(self, **params: Any) -> RateEstimatorNode:
         params.setdefault("simulator_node", f"{self.ns}/gyro_sim")
-        return self.add(RateEstimatorNode(**self._kwargs(params)))
-
-    def collect(self, msg_type: Any, topic: str, qos: Any = RELIABLE) -> list[Any]:
-        out: list[Any] = []
-        self.probe.create_subscription(msg_type, topic, out.append, qos)
-        return out
+        return self.add(RateEstimatorNode(**self.node_kwargs(params)))
 
     def command(self, x: float = 0.0, y: float = 0.0, z: float = 0.0) -> None:
         """Publish this command now and every 50 ms from now on."""
         msg = Vector3Stamped()
         msg.vector.x, msg.vector.y, msg.vector.z = x, y, z
-        self._cmd = msg
-        self._republish()
+        self.keep_publishing(self._cmd_pub, msg)
 
-    def _republish(self) -> None:
-        if self._cmd is not None:
-            self._cmd_pub.publish(self._cmd)
-
-    def spin_until(self, predicate: Callable[[], bool], timeout: float = 10.0) -> bool:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if predicate():
-                return True
-            self.executor.spin_once(timeout_sec=0.01)
-        return predicate()
-
-    def spin_for(self, seconds: float) -> None:
-        self.spin_until(lambda: False, seconds)
-
-    def call(self, srv_type: Any, name: str, request: Any, timeout: float = 10.0) -> Any:
-        client = self.probe.create_client(srv_type, name)
-        assert self.spin_until(client.service_is_ready, timeout), f"{name} not available"
-        future = client.call_async(request)
-        assert self.spin_until(future.done, timeout), f"{name} did not answer"
-        self.probe.destroy_client(client)
-        return future.result()
-
-    def set_params(self, node: str, **params: Any) -> list[SetParametersResult]:
+    def set_node_params(self, node: str, **params: Any) -> list[SetParametersResult]:
         req = SetParameters.Request(
             parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in params.items()]
         )
-        return list(self.call(SetParameters, f"{node}/set_parameters", req).results)
+        return list(self.call_once(SetParameters, f"{node}/set_parameters", req).results)
 
     def set_params_atomically(self, node: str, **params: Any) -> SetParametersResult:
         req = SetParametersAtomically.Request(
             parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in params.items()]
         )
-        return self.call(SetParametersAtomically, f"{node}/set_parameters_atomically", req).result
+        return self.call_once(
+            SetParametersAtomically, f"{node}/set_parameters_atomically", req
+        ).result
 
     def get_params(self, node: str, *names: str) -> list[Any]:
         req = GetParameters.Request(names=list(names))
-        values = self.call(GetParameters, f"{node}/get_parameters", req).values
+        values = self.call_once(GetParameters, f"{node}/get_parameters", req).values
         return [
             Parameter.from_parameter_msg(_msg(n, v)).value
             for n, v in zip(names, values, strict=True)
         ]
-
-    def close(self) -> None:
-        self.executor.shutdown(timeout_sec=1.0)
-        for node in self.nodes:
-            node.destroy_node()
-        self.context.try_shutdown()
 
 
 def _msg(name: str, value: Any) -> Any:
@@ -165,11 +113,7 @@ def ros() -> Iterator[Ros]:
 
 
 def _status(msgs: list[DiagnosticArray], name: str) -> DiagnosticStatus | None:
-    for m in reversed(msgs):
-        for s in m.status:
-            if s.name.startswith(name):
-                return s
-    return None
+    return latest_status(msgs, name)
 
 
 def _settled(msgs: list[Any], value: float, rtol: float, n: int = 5) -> bool:
@@ -278,16 +222,16 @@ def test_pull_in_bias_refused_through_service(ros: Ros) -> None:
         ("vdc_sense", -1.0, "negative"),
         ("vdc_sense", "high", "type"),
     ):
-        (result,) = ros.set_params(node, **{name: value})
+        (result,) = ros.set_node_params(node, **{name: value})
         assert not result.successful, (name, value)
         assert words in result.reason, result.reason
     r = ros.set_params_atomically(node, mode_match=False, vdc_drive=35.0)
     assert not r.successful and "pull-in" in r.reason
     # Under mode_match, vdc_drive alone would be ignored: refused, with the reason.
-    (r,) = ros.set_params(node, vdc_drive=3.0)
+    (r,) = ros.set_node_params(node, vdc_drive=3.0)
     assert not r.successful and "mode_match" in r.reason
     # Read-only device override.
-    (r,) = ros.set_params(node, youngs_modulus=169e9)
+    (r,) = ros.set_node_params(node, youngs_modulus=169e9)
     assert not r.successful and "read-only" in r.reason
     assert ros.get_params(node, "vdc_sense", "vdc_drive", "youngs_modulus") == [5.0, 10.0, 160e9]
     n = len(imu)
@@ -309,14 +253,14 @@ def test_integer_and_double_values(ros: Ros) -> None:
 
     assert spacing() == 2_500_000
     for value, period in ((100, 10_000_000), (250.0, 4_000_000)):
-        (r,) = ros.set_params(node, publish_rate=value)
+        (r,) = ros.set_node_params(node, publish_rate=value)
         assert r.successful, r.reason
         assert spacing() == period
-    (r,) = ros.set_params(node, vdc_sense=7)
+    (r,) = ros.set_node_params(node, vdc_sense=7)
     assert r.successful, r.reason
-    (r,) = ros.set_params(node, vdc_sense=7.5)
+    (r,) = ros.set_node_params(node, vdc_sense=7.5)
     assert r.successful, r.reason
-    (r,) = ros.set_params(node, publish_rate=0)
+    (r,) = ros.set_node_params(node, publish_rate=0)
     assert not r.successful and "publish_rate" in r.reason
 
 
@@ -398,7 +342,7 @@ def test_estimator_follows_simulator(ros: Ros) -> None:
     # A live change through the service, followed via /parameter_events.
     node = f"{ros.ns}/gyro_sim"
     f0 = len(freq)
-    (r,) = ros.set_params(node, vdc_sense=3)
+    (r,) = ros.set_node_params(node, vdc_sense=3)
     assert r.successful, r.reason
     assert ros.spin_until(lambda: estimator.get_parameter("vdc_sense").value == 3)
     e0 = len(est)
@@ -496,13 +440,13 @@ def test_dumped_parameter_set_restarts(ros: Ros) -> None:
     assert sim.get_parameter("vdc_drive").value == 11.0
     # The stored drive bias is the one used once mode matching is switched off.
     node = f"{ros.ns}/gyro_sim"
-    (r,) = ros.set_params(node, mode_match=False)
+    (r,) = ros.set_node_params(node, mode_match=False)
     assert r.successful, r.reason
     assert sim.op.vdc_drive == 11.0
     # A live change of vdc_drive alone while matched is still refused with its reason.
-    (r,) = ros.set_params(node, mode_match=True)
+    (r,) = ros.set_node_params(node, mode_match=True)
     assert r.successful, r.reason
-    (r,) = ros.set_params(node, vdc_drive=12.0)
+    (r,) = ros.set_node_params(node, vdc_drive=12.0)
     assert not r.successful and "mode_match" in r.reason
 
 
@@ -568,10 +512,10 @@ def test_temperature_published_and_taken_as_input(ros: Ros) -> None:
 def test_carrier_amplitude_near_the_gap_refused_with_the_reason(ros: Ros) -> None:
     ros.gyro_sim(noise=True, publish_rate=50.0)
     gs = f"{ros.ns}/gyro_sim"
-    (result,) = ros.set_params(gs, amplitude_drive_m=0.7e-6)
+    (result,) = ros.set_node_params(gs, amplitude_drive_m=0.7e-6)
     assert not result.successful
     assert "third of the" in result.reason and "amplitude_drive_m" in result.reason
-    (ok,) = ros.set_params(gs, amplitude_drive_m=0.1e-6)
+    (ok,) = ros.set_node_params(gs, amplitude_drive_m=0.1e-6)
     assert ok.successful
     assert ros.get_params(gs, "amplitude_drive_m") == [0.1e-6]
     with pytest.raises(StartupError, match="third of the"):
@@ -655,9 +599,9 @@ def test_xyz_refusals_name_the_axis(ros: Ros) -> None:
     with pytest.raises(StartupError, match=r"axis [xyz] \(device_spread=0.05, seed=1\)"):
         ros.gyro_sim(sensitive_axis="xyz", device_spread=0.05, seed=1)
     ros.gyro_sim(publish_rate=50.0)
-    (r,) = ros.set_params(f"{ros.ns}/gyro_sim", sensitive_axis="xyz")
+    (r,) = ros.set_node_params(f"{ros.ns}/gyro_sim", sensitive_axis="xyz")
     assert not r.successful and "start-up" in r.reason
-    (r,) = ros.set_params(f"{ros.ns}/gyro_sim", sensitive_axis="y")
+    (r,) = ros.set_node_params(f"{ros.ns}/gyro_sim", sensitive_axis="y")
     assert r.successful
 
 
@@ -751,7 +695,7 @@ def test_xyz_live_bias_change_rematches_every_gyro_and_the_estimator_follows(ros
     assert ros.spin_until(lambda: len(est) > 20, 20.0)
     before = sim.axes
     assert before is not None
-    (r,) = ros.set_params(f"{ros.ns}/gyro_sim", vdc_sense=6.0)
+    (r,) = ros.set_node_params(f"{ros.ns}/gyro_sim", vdc_sense=6.0)
     assert r.successful, r.reason
     assert ros.spin_until(lambda: est_node.get_parameter("vdc_sense").value == 6.0)
     after = sim.axes
@@ -833,7 +777,7 @@ def test_input_skipped_without_publishers_and_a_last_message_still_taken(ros: Ro
     ros.command(x=0.75)
     assert ros.spin_until(lambda: _settled(imu, 0.75, 0.01))
     assert sim._input_matched is True
-    ros._cmd = None
+    ros.keep_publishing(ros._cmd_pub, None)
     ros.probe.destroy_publisher(ros._cmd_pub)
     assert ros.spin_until(lambda: sim._input_matched is False, 10.0)
     once = ros.probe.create_publisher(Vector3Stamped, "spin_rate_cmd", 10)

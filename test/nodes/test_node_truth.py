@@ -10,21 +10,20 @@ import itertools
 import math
 import os
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from typing import Any
 
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
+from _rosutil import Probe, diag_values, latest_status  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from geometry_msgs.msg import Vector3Stamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data  # noqa: E402
+from rclpy.qos import qos_profile_sensor_data  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Imu  # noqa: E402
 
@@ -40,71 +39,21 @@ NS = 1_000_000_000
 _env = os.environ.get("ROS_DOMAIN_ID", "").strip()
 DOMAIN = int(_env) if _env else 101 + os.getpid() % 100
 _serial = itertools.count()
-RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 
 def _stamp_ns(msg: Any) -> int:
     return int(msg.header.stamp.sec) * NS + int(msg.header.stamp.nanosec)
 
 
-class Ros:
-    """Private context, one executor, a probe node and the gyro_sim under test."""
+class Ros(Probe):
+    """The probe's harness in a fresh namespace, and the gyro_sim under test."""
 
     def __init__(self) -> None:
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=DOMAIN)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.ns = f"/cberb_truth_{os.getpid()}_{next(_serial)}"
-        self.nodes: list[Node] = []
-        self.probe = self.add(Node("probe", namespace=self.ns, context=self.context))
-        self._repeat: list[tuple[Any, Any]] = []
-        self.probe.create_timer(0.05, self._republish)
-
-    def add(self, node: Node) -> Any:
-        self.executor.add_node(node)
-        self.nodes.append(node)
-        return node
+        super().__init__(DOMAIN, namespace=f"/cberb_truth_{os.getpid()}_{next(_serial)}")
+        self.probe = self.node
 
     def gyro_sim(self, **params: Any) -> GyroSimNode:
-        return self.add(
-            GyroSimNode(
-                context=self.context,
-                namespace=self.ns,
-                parameter_overrides=[Parameter(k, value=v) for k, v in params.items()],
-                cli_args=["--ros-args", "-r", f"/clock:={self.ns}/clock"],
-            )
-        )
-
-    def collect(self, msg_type: Any, topic: str, qos: Any = RELIABLE) -> list[Any]:
-        out: list[Any] = []
-        self.probe.create_subscription(msg_type, topic, out.append, qos)
-        return out
-
-    def keep_publishing(self, pub: Any, msg: Any | None) -> None:
-        """Publish ``msg`` on ``pub`` now and every 50 ms (None: stop)."""
-        self._repeat = [] if msg is None else [(pub, msg)]
-        self._republish()
-
-    def _republish(self) -> None:
-        for pub, msg in self._repeat:
-            pub.publish(msg)
-
-    def spin_until(self, predicate: Callable[[], bool], timeout: float = 10.0) -> bool:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if predicate():
-                return True
-            self.executor.spin_once(timeout_sec=0.01)
-        return predicate()
-
-    def spin_for(self, seconds: float) -> None:
-        self.spin_until(lambda: False, seconds)
-
-    def close(self) -> None:
-        self.executor.shutdown(timeout_sec=1.0)
-        for node in self.nodes:
-            node.destroy_node()
-        self.context.try_shutdown()
+        return self.add(GyroSimNode(**self.node_kwargs(params)))
 
 
 @pytest.fixture
@@ -118,15 +67,7 @@ def ros() -> Iterator[Ros]:
 
 def _status(msgs: list[DiagnosticArray], ns: str) -> DiagnosticStatus | None:
     """The latest status of the gyro_sim in namespace ``ns``."""
-    for m in reversed(msgs):
-        for s in m.status:
-            if s.name.startswith(f"{ns}/gyro_sim:"):
-                return s
-    return None
-
-
-def _values(s: DiagnosticStatus | None) -> dict[str, str]:
-    return {} if s is None else {kv.key: kv.value for kv in s.values}
+    return latest_status(msgs, f"{ns}/gyro_sim:")
 
 
 def _imu(wx: float, wy: float, wz: float, accel: tuple[float, float, float]) -> Imu:
@@ -241,7 +182,7 @@ def test_imu_truth_on_simulated_time_within_one_period(ros: Ros) -> None:
         return s is not None and s.level == DiagnosticStatus.WARN and "no truth/imu" in s.message
 
     assert ros.spin_until(silent, 5.0), _status(diag, ros.ns)
-    values = _values(_status(diag, ros.ns))
+    values = diag_values(_status(diag, ros.ns))
     assert values["input"] == "imu" and values["rate_source"] == "truth/imu"
     assert float(values["truth_age_s"]) > 0.5 and int(values["truth_messages"]) >= 3
     assert all(m.vector.z == 3.0 for m in applied[-100:])
@@ -287,7 +228,7 @@ def test_odometry_truth_in_the_child_frame_bad_truth_dropped_and_clamped(ros: Ro
     assert all(math.isfinite(m.angular_velocity.y) for m in imu)
 
     def dropped() -> bool:
-        return int(_values(_status(diag, ros.ns)).get("dropped_truth_total", "0")) >= 4
+        return int(diag_values(_status(diag, ros.ns)).get("dropped_truth_total", "0")) >= 4
 
     assert ros.spin_until(dropped, 5.0)
     s = _status(diag, ros.ns)
@@ -325,7 +266,7 @@ def test_input_is_read_only_checked_and_the_profile_drives_until_truth(ros: Ros)
         lambda: len(imu) > 5 and imu[-1].angular_velocity.x == pytest.approx(2.0, rel=1e-6)
     )
     assert ros.spin_until(
-        lambda: _values(_status(diag, ros.ns)).get("rate_source") == "profile constant"
+        lambda: diag_values(_status(diag, ros.ns)).get("rate_source") == "profile constant"
     )
     # No truth yet: the silence counts from the first sample; the profile drives meanwhile.
     assert ros.spin_until(
@@ -334,7 +275,7 @@ def test_input_is_read_only_checked_and_the_profile_drives_until_truth(ros: Ros)
             and "none received yet; profile constant drives" in _status(diag, ros.ns).message
         )  # type: ignore[union-attr]
     )
-    assert _values(_status(diag, ros.ns))["truth_age_s"] == "nan"
+    assert diag_values(_status(diag, ros.ns))["truth_age_s"] == "nan"
     # No command input: a spin_rate_cmd is not listened to.
     cmd = ros.probe.create_publisher(Vector3Stamped, "spin_rate_cmd", 10)
     c = Vector3Stamped()
