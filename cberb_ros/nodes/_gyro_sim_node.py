@@ -83,18 +83,20 @@ class GyroSimNode(ConfiguredNode):
         cfg = self.config
         self._profile: RateProfile = profile_from(cfg)
         self._period = period_ns(float(cfg["publish_rate"]))
-        self._sim = FmGyroSimulator(
-            self.op,
-            self.noise,
-            sample_rate_hz=NS_PER_S / self._period,
-            seed=int(cfg["seed"]),
-            thermal=self.thermal,
-            temperature=self.temperature,
-            # Under xyz this one-axis model is unused (the unit runs); any axis builds it.
-            sensitive_axis=AXES[0] if self.axes is not None else str(cfg["sensitive_axis"]),
-        )
+        # One gyro (the sensitive axis) or the three-axis unit, never both.
+        self._sim: FmGyroSimulator | None = None
         self._unit: ThreeAxisGyro | None = None
-        if self.axes is not None:
+        if self.axes is None:
+            self._sim = FmGyroSimulator(
+                self.op,
+                self.noise,
+                sample_rate_hz=NS_PER_S / self._period,
+                seed=int(cfg["seed"]),
+                thermal=self.thermal,
+                temperature=self.temperature,
+                sensitive_axis=str(cfg["sensitive_axis"]),
+            )
+        else:
             self._unit = ThreeAxisGyro(
                 self.axes,
                 self.noise,
@@ -202,9 +204,12 @@ class GyroSimNode(ConfiguredNode):
 
     def _apply(self, changed: set[str], derived: Mapping[str, Any]) -> None:
         cfg = self.config
-        self._sim.retune(
-            op=derived.get("op"), noise=derived.get("noise"), temperature=derived.get("temperature")
-        )
+        if self._sim is not None:
+            self._sim.retune(
+                op=derived.get("op"),
+                noise=derived.get("noise"),
+                temperature=derived.get("temperature"),
+            )
         if self._unit is not None:
             self._unit.retune(
                 setup=derived.get("axes"),
@@ -217,7 +222,8 @@ class GyroSimNode(ConfiguredNode):
             )
         if "publish_rate" in changed:
             self._period = period_ns(float(cfg["publish_rate"]))
-            self._sim.retune(sample_rate_hz=NS_PER_S / self._period)
+            if self._sim is not None:
+                self._sim.retune(sample_rate_hz=NS_PER_S / self._period)
             if self._unit is not None:
                 self._unit.retune(sample_rate_hz=NS_PER_S / self._period)
             self.destroy_timer(self._timer)
@@ -232,7 +238,8 @@ class GyroSimNode(ConfiguredNode):
                 self._profile_t0 = None
         if changed & {"frame_id", "sensitive_axis"}:
             self._axis = str(cfg["sensitive_axis"])
-            self._sim.retune(sensitive_axis=self._axis)
+            if self._sim is not None:  # (a change to or from xyz is refused)
+                self._sim.retune(sensitive_axis=self._axis)
             self._records(str(cfg["frame_id"]))
             if self._truth_xyz is not None:
                 self._command = rates_on_axes(self._truth_xyz, self._axis)[0]
@@ -374,7 +381,8 @@ class GyroSimNode(ConfiguredNode):
                 throttle_duration_sec=_THROTTLE_S,
             )
             return
-        self._sim.set_temperature(kelvin)
+        if self._sim is not None:
+            self._sim.set_temperature(kelvin)
         if self._unit is not None:
             self._unit.set_temperature(kelvin)
         self._temperature_msgs += 1
@@ -421,6 +429,7 @@ class GyroSimNode(ConfiguredNode):
         if self._unit is not None:
             self._publish_axes(stamp_ns, self._unit)
             return
+        assert self._sim is not None
         s = self._sim.step(self._rate_at(stamp_ns), self.truth_acceleration_m_s2)
         # The temperature first: a compensating rate_estimator pairs it with the frequencies.
         if self._pub_temp.heard:
