@@ -23,6 +23,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import ROSClock
+from rclpy.event_handler import (
+    QoSSubscriptionMatchedInfo,
+    SubscriptionEventCallbacks,
+    UnsupportedEventTypeError,
+)
 from rclpy.parameter import Parameter
 from rclpy.subscription import Subscription
 from sensor_msgs.msg import Imu, Temperature
@@ -78,18 +83,20 @@ class GyroSimNode(ConfiguredNode):
         cfg = self.config
         self._profile: RateProfile = profile_from(cfg)
         self._period = period_ns(float(cfg["publish_rate"]))
-        self._sim = FmGyroSimulator(
-            self.op,
-            self.noise,
-            sample_rate_hz=NS_PER_S / self._period,
-            seed=int(cfg["seed"]),
-            thermal=self.thermal,
-            temperature=self.temperature,
-            # Under xyz this one-axis model is unused (the unit runs); any axis builds it.
-            sensitive_axis=AXES[0] if self.axes is not None else str(cfg["sensitive_axis"]),
-        )
+        # One gyro (the sensitive axis) or the three-axis unit, never both.
+        self._sim: FmGyroSimulator | None = None
         self._unit: ThreeAxisGyro | None = None
-        if self.axes is not None:
+        if self.axes is None:
+            self._sim = FmGyroSimulator(
+                self.op,
+                self.noise,
+                sample_rate_hz=NS_PER_S / self._period,
+                seed=int(cfg["seed"]),
+                thermal=self.thermal,
+                temperature=self.temperature,
+                sensitive_axis=str(cfg["sensitive_axis"]),
+            )
+        else:
             self._unit = ThreeAxisGyro(
                 self.axes,
                 self.noise,
@@ -146,7 +153,20 @@ class GyroSimNode(ConfiguredNode):
         }
         msg_type, handler = handlers[self._input]
         qos = COMMAND_QOS if self._input == "command" else TRUTH_QOS
-        self._sub = self.create_subscription(msg_type, self._input_topic, handler, qos, raw=True)
+        # Whether any publisher is matched (the subscription's matched event): with none, a
+        # tick skips the take. None: the middleware has no such event, every tick takes.
+        self._input_matched: bool | None = False
+        self._drain = False
+        try:
+            events = SubscriptionEventCallbacks(matched=self._on_input_matched)
+            self._sub = self.create_subscription(
+                msg_type, self._input_topic, handler, qos, raw=True, event_callbacks=events
+            )
+        except UnsupportedEventTypeError:  # pragma: no cover - middleware without the event
+            self._input_matched = None
+            self._sub = self.create_subscription(
+                msg_type, self._input_topic, handler, qos, raw=True
+            )
         self._input_handler = handler
         self._polled: Subscription | None = self._sub
         self._now_ns = 0  # the node clock at the tick taking the input
@@ -184,9 +204,12 @@ class GyroSimNode(ConfiguredNode):
 
     def _apply(self, changed: set[str], derived: Mapping[str, Any]) -> None:
         cfg = self.config
-        self._sim.retune(
-            op=derived.get("op"), noise=derived.get("noise"), temperature=derived.get("temperature")
-        )
+        if self._sim is not None:
+            self._sim.retune(
+                op=derived.get("op"),
+                noise=derived.get("noise"),
+                temperature=derived.get("temperature"),
+            )
         if self._unit is not None:
             self._unit.retune(
                 setup=derived.get("axes"),
@@ -199,7 +222,8 @@ class GyroSimNode(ConfiguredNode):
             )
         if "publish_rate" in changed:
             self._period = period_ns(float(cfg["publish_rate"]))
-            self._sim.retune(sample_rate_hz=NS_PER_S / self._period)
+            if self._sim is not None:
+                self._sim.retune(sample_rate_hz=NS_PER_S / self._period)
             if self._unit is not None:
                 self._unit.retune(sample_rate_hz=NS_PER_S / self._period)
             self.destroy_timer(self._timer)
@@ -214,7 +238,8 @@ class GyroSimNode(ConfiguredNode):
                 self._profile_t0 = None
         if changed & {"frame_id", "sensitive_axis"}:
             self._axis = str(cfg["sensitive_axis"])
-            self._sim.retune(sensitive_axis=self._axis)
+            if self._sim is not None:  # (a change to or from xyz is refused)
+                self._sim.retune(sensitive_axis=self._axis)
             self._records(str(cfg["frame_id"]))
             if self._truth_xyz is not None:
                 self._command = rates_on_axes(self._truth_xyz, self._axis)[0]
@@ -239,8 +264,17 @@ class GyroSimNode(ConfiguredNode):
         return self.get_clock().now().nanoseconds
 
     # Input ---------------------------------------------------------------------------------
+    def _on_input_matched(self, info: QoSSubscriptionMatchedInfo) -> None:
+        if info.current_count == 0:
+            self._drain = True  # the last publisher left: its last message may still wait
+        self._input_matched = info.current_count > 0
+
     def _take_input(self) -> None:
         """Take the rate input's latest message, if one came since the last tick."""
+        if self._input_matched is False:
+            if not self._drain:
+                return
+            self._drain = False
         sub = self._sub
         with sub.handle:
             taken = sub.handle.take_message(sub.msg_type, True)
@@ -347,7 +381,8 @@ class GyroSimNode(ConfiguredNode):
                 throttle_duration_sec=_THROTTLE_S,
             )
             return
-        self._sim.set_temperature(kelvin)
+        if self._sim is not None:
+            self._sim.set_temperature(kelvin)
         if self._unit is not None:
             self._unit.set_temperature(kelvin)
         self._temperature_msgs += 1
@@ -394,6 +429,7 @@ class GyroSimNode(ConfiguredNode):
         if self._unit is not None:
             self._publish_axes(stamp_ns, self._unit)
             return
+        assert self._sim is not None
         s = self._sim.step(self._rate_at(stamp_ns), self.truth_acceleration_m_s2)
         # The temperature first: a compensating rate_estimator pairs it with the frequencies.
         if self._pub_temp.heard:
