@@ -42,7 +42,6 @@ __all__ = ["FmGyroSimulator", "Measurement", "Sample"]
 
 _BLOCK = 1024  # rows of random numbers drawn at a time by ``step``
 _COLUMNS = 3  # white noise of the lower-mode tracker, of the upper-mode tracker, drift
-_REST_KEY = 2  # child key of the rest-whirl stream (0: trackers, 1: error sources)
 
 
 _T = TypeVar("_T")
@@ -132,12 +131,14 @@ class FmGyroSimulator:
     and the reported pair is the sorted tracked + noise + drift. The whirl sign is the model's
     (from the eigenvector) for the true lower mode; if noise swaps the two trackers' order it
     flips, because the reported lower mode is then the other one. At exactly zero rate the
-    modes do not whirl: the ideal sensor reports 0 (undetermined); the noisy one reports its
-    whirl detector's reading, +1 or -1 with equal odds from a stream of its own (then
-    flipped by a swap as above), so its estimate at rest is unbiased even where the error
-    sources reopen a rest split (a fixed +1 would read that split as a positive rate, see
-    ``sensor.rectification``). The estimate is ``RateEstimator.estimate``
-    (``invert_rate_unchecked``), the path ``rate_estimator`` uses.
+    modes do not whirl: the ideal sensor reports 0 (undetermined); the noisy one reports +1
+    where the lower mode at rest is the sense mode (the detuning m_p k_q - m_q k_p at the
+    sample's stiffnesses >= 0) and -1 where it is the drive mode, again flipped by a swap.
+    Its estimate at rest is then the signed detuning's split over the slope: linear in the
+    detuning, so unbiased where the error sources detune both ways, and one steady reading
+    where a load or temperature holds a detuning (a fixed +1 would read the noise's split
+    |detuning| as a positive rate, ``sensor.rectification``). The estimate is
+    ``RateEstimator.estimate`` (``invert_rate_unchecked``), the path ``rate_estimator`` uses.
 
     The physical error sources (``errors``): each tracker's white noise is its readout's and
     its mode's Brownian noise together; the bias references' deviations dV and the
@@ -160,8 +161,7 @@ class FmGyroSimulator:
         sample_rate_hz: sample rate, Hz.
         seed: seed of the random streams (None: fresh entropy). A SeedSequence (one gyro
             of a three-axis unit, ``three_axis.axis_seed``) seeds the trackers from its
-            child 0, the error sources from its child 1 and the whirl at rest from its
-            child 2; an integer seeds them from seed, (seed, 1) and (seed, 2).
+            child 0 and the error sources from its child 1.
         thermal: the material's temperature coefficients.
         temperature: the device's temperature, its sensor, compensation, tracking.
         sensitive_axis: the sensor-frame axis (x, y, z) of the device's beam and spin axis;
@@ -188,25 +188,17 @@ class FmGyroSimulator:
         self._acc_model: AccelerationModel | None = None
         self._acc_seen = acceleration_m_s2 is not None
         error_seed: int | np.random.SeedSequence | None = None
-        rest_seed: Any = None
         if isinstance(seed, np.random.SeedSequence):
             tracker_seed: int | np.random.SeedSequence | None = _child(seed, 0)
             error_seed = _child(seed, 1)
-            rest_seed = _child(seed, _REST_KEY)
         elif seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
             raise ParameterError(f"seed={seed!r}; allowed: an integer >= 0 or None")
         else:
             tracker_seed = error_seed = seed
-            rest_seed = None if seed is None else [seed, _REST_KEY]
         self._seed = error_seed
         self._rng = np.random.default_rng(tracker_seed)
         self._buffer = np.empty((0, _COLUMNS))
         self._pos = 0
-        # The whirl detector's reading at exactly zero rate: its own stream, drawn only for
-        # noisy samples at rest, so every other sample is what it would be without it.
-        self._rest_rng = np.random.default_rng(rest_seed)
-        self._rest_buffer = np.empty(0)
-        self._rest_pos = 0
         # Tracker states: signal (None: lock on the next sample), noise, drift.
         self._sig: tuple[float, float] | None = None
         self._noise_state = (0.0, 0.0)
@@ -228,6 +220,8 @@ class FmGyroSimulator:
         self._t_base = self._temperature.temperature_k
         self._t_k0 = 0
         self._track = 0.0
+        # The detuning m_p k_q - m_q k_p of the last perturbed sample (its whirl at rest).
+        self._detuning = 0.0
         self._stream: ErrorStream | None = None
         self._configure()
 
@@ -371,20 +365,6 @@ class FmGyroSimulator:
         self._pos += 1
         return row
 
-    def _rest_whirl(self, n: int) -> NDArray[np.int8]:
-        """Next ``n`` whirl readings at rest, +1 or -1 with equal odds (buffered like
-        ``_draw``, so any split of the samples gives one stream)."""
-        left = self._rest_buffer.size - self._rest_pos
-        if n <= left:
-            u = self._rest_buffer[self._rest_pos : self._rest_pos + n]
-            self._rest_pos += n
-        else:
-            head = self._rest_buffer[self._rest_pos :]
-            self._rest_buffer = self._rest_rng.random(max(_BLOCK, n - left))
-            self._rest_pos = n - left
-            u = np.concatenate([head, self._rest_buffer[: n - left]])
-        return np.where(u < 0.5, 1, -1).astype(np.int8)
-
     # Samples -------------------------------------------------------------------------------
     def _clamp(self, rate: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         if not np.all(np.isfinite(rate)):
@@ -474,7 +454,12 @@ class FmGyroSimulator:
         self._noise_state = (float(n_lo), float(n_hi))
         lo = float((s_lo + n_lo) + self._drift)
         hi = float((s_hi + n_hi) + self._drift)
-        whirl = base if base != 0 else int(self._rest_whirl(1)[0])
+        if base != 0:
+            whirl = base
+        else:
+            perturbed = self._perturbed or shift is not None
+            detuning = self._detuning if perturbed else self._op.coefficients.delta0
+            whirl = 1 if detuning >= 0.0 else -1
         if lo > hi:
             lo, hi, whirl = hi, lo, -whirl
         est, valid = self._estimator.estimate_scalar_at(lo, hi, whirl, sensed)
@@ -501,7 +486,7 @@ class FmGyroSimulator:
         shift: tuple[float, float] | None = None,
     ) -> tuple[float, float] | None:
         """True (lower, upper) at these bias deviations, temperature and acceleration shift
-        (dk_p, dk_q); the loop steps."""
+        (dk_p, dk_q); the loop steps, and ``_detuning`` is this sample's."""
         a_pv, a_pt, a_qv, a_qt = self._dk
         dt = temp - self._thermal.reference_temperature_k
         dkp = a_pv * dvs + a_pt * dt
@@ -513,8 +498,9 @@ class FmGyroSimulator:
         kp0, kq0 = self._k0
         kp = kp0 + dkp
         kq = kq0 + dkq
+        c = self._op.coefficients
+        self._detuning = c.delta0 + (c.m_p * dkq - c.m_q * dkp)
         if self._track_gain is not None:
-            c = self._op.coefficients
             m0 = (c.m_p * (kq0 + dkq0) - c.m_q * kp) - c.delta0
             b0, pole = self._track_gain
             self._track = b0 * m0 + pole * self._track
@@ -548,6 +534,7 @@ class FmGyroSimulator:
         self._last_rate = None
         noisy = self._noise.enabled
         f_lo, f_hi = sweep.lower_hz, sweep.upper_hz
+        detuning: Any = self._op.coefficients.delta0
         if n == 0 or not (noisy or self._perturbed or shift is not None):
             sensed = np.full(n, self._t_base)
         else:
@@ -563,7 +550,9 @@ class FmGyroSimulator:
             )
             sensed = _via_celsius(temp + tn) if sensed_k is None else sensed_k
             if self._perturbed or shift is not None:
-                f_lo, f_hi = self._perturbed_pairs(rate, dvs, dvd, temp, f_lo, f_hi, shift)
+                f_lo, f_hi, detuning = self._perturbed_pairs(
+                    rate, dvs, dvd, temp, f_lo, f_hi, shift
+                )
         if n == 0 or not noisy:
             lo, hi, whirl = f_lo, f_hi, base
         else:
@@ -590,10 +579,8 @@ class FmGyroSimulator:
             swapped = a > b
             lo = np.where(swapped, b, a)
             hi = np.where(swapped, a, b)
-            nz = np.asarray(base, dtype=np.int8).copy()
-            rest = nz == 0
-            if np.any(rest):
-                nz[rest] = self._rest_whirl(int(np.count_nonzero(rest)))
+            # At rest: +1 where the lower mode is the sense mode, -1 where the drive mode.
+            nz = np.where(base == 0, np.where(detuning >= 0.0, 1, -1), base)
             whirl = np.where(swapped, -nz, nz).astype(np.int8)
         est, ok = self._estimator.estimate_at(lo, hi, whirl, sensed)
         return Measurement(
@@ -617,8 +604,9 @@ class FmGyroSimulator:
         f_lo: NDArray[np.float64],
         f_hi: NDArray[np.float64],
         shift: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """``_perturbed_pair`` over arrays, the same operations (bit for bit)."""
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """``_perturbed_pair`` over arrays, the same operations (bit for bit); with the
+        detuning m_p k_q - m_q k_p of each sample."""
         from scipy.signal import lfilter
 
         a_pv, a_pt, a_qv, a_qt = self._dk
@@ -639,14 +627,17 @@ class FmGyroSimulator:
             self._track = float(y[-1])
         else:
             track = np.zeros_like(dkq0)
-        kq = kq0 + (dkq0 + a_qv * track)
+        dkq = dkq0 + a_qv * track
+        kq = kq0 + dkq
+        detuning = c.delta0 + (c.m_p * dkq - c.m_q * dkp)
         sweep = frequencies_from_coefficients(
             coefficients_at(self._op, k_p=kp, k_q=kq),  # type: ignore[arg-type]
             self._op.time_ref_s,
             rate,
         )
         ok = sweep.stable
-        return np.where(ok, sweep.lower_hz, f_lo), np.where(ok, sweep.upper_hz, f_hi)
+        lo, hi = np.where(ok, sweep.lower_hz, f_lo), np.where(ok, sweep.upper_hz, f_hi)
+        return lo, hi, np.asarray(detuning, dtype=float)
 
 
 def _check_acceleration(acceleration_m_s2: ArrayLike | None) -> tuple[float, float, float] | None:

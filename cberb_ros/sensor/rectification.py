@@ -16,8 +16,8 @@ zero rate it rectifies whatever opens a split without a rate. Two regimes, each 
 
   (modified Bessel functions), which tends to sigma sqrt(2 / pi) as x -> 0: a step of
   +/- sigma sqrt(2 / pi) / S across zero (``rest_rectification_rad_s``), odd in the rate, and
-  sigma^2 / (2 S^2 |Omega|) beyond. At exactly zero rate the whirl reading is +1 or -1 with
-  equal odds (``FmGyroSimulator``), so the mean there is 0.
+  sigma^2 / (2 S^2 |Omega|) beyond. At exactly zero rate the whirl says which mode is lower
+  (``FmGyroSimulator``), so the estimate there is d / S, linear in the detuning: mean 0.
 * **Mismatched** (rest split s_r well above the noise) the split grows as
   s_r + beta Omega^2, beta = S^2 / (2 s_r), and the estimator reads a split noise n of
   standard deviation sigma_n as |Omega| = sqrt(max(n, 0) / beta) (a split below the rest one

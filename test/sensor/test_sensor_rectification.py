@@ -120,41 +120,58 @@ def test_negative_rates_mirror_positive_ones_bit_for_bit() -> None:
         assert_array_equal(down.whirl, -up.whirl)
 
 
-@pytest.mark.parametrize("overrides", [{}, PRODUCT_GYRO], ids=["default", "product"])
-def test_the_estimate_at_exactly_zero_rate_is_unbiased(overrides: Mapping[str, Any]) -> None:
-    """Regression: a whirl fixed at +1 at rest read the detuning's split as +1.3e-4 rad/s."""
+@pytest.mark.parametrize(
+    ("overrides", "seeds", "samples"),
+    [({}, 200, SAMPLES), (PRODUCT_GYRO, 100, 2 * SAMPLES)],
+    ids=["default", "product"],
+)
+def test_the_estimate_at_exactly_zero_rate_is_unbiased(
+    overrides: Mapping[str, Any], seeds: int, samples: int
+) -> None:
+    """Regression: a whirl fixed at +1 at rest read the detuning's split as +1.3e-4 rad/s
+    (default) and +8.7e-5 rad/s (the installed config's loop)."""
     config = _config(overrides)
-    n = 400_000
-    m = _sim(config, 0).simulate(np.zeros(n))
-    est = m.rate_estimate_rad_s
-    # The whirl reading is independent of everything else, so the samples' signs are too
-    # and the mean's standard error is the rms over sqrt(n) (8.5e-6 rad/s here).
-    se = math.sqrt(float(np.mean(est**2)) / n)
-    assert abs(float(np.mean(est))) < 4.0 * se
+    means = [
+        float(np.mean(_sim(config, seed).simulate(np.zeros(samples)).rate_estimate_rad_s))
+        for seed in range(seeds)
+    ]
+    # The trackers' noise spreads each seed's mean by 8.5e-5 rad/s (20 s); without the loop
+    # each seed also reads its own slow detuning (1/f, random walk), of either sign, 1e-4.
+    se = float(np.std(means, ddof=1)) / math.sqrt(seeds)
+    print(f"mean estimate at rest: {np.mean(means):+.2e} +- {se:.1e} rad/s")
+    assert abs(float(np.mean(means))) < 4.0 * se
     slope = matched_slope_hz_per_rad_s(config.operating_point())
-    expected = rest_rectification_rad_s(_sigma_hz(config), slope)
-    assert expected > 10.0 * se  # what a fixed +1 would read: well outside the bound
-    assert abs(float(np.mean(m.whirl == 1)) - 0.5) < 4.0 * 0.5 / math.sqrt(n)
+    fixed_plus_one = rest_rectification_rad_s(_sigma_hz(config), slope)
+    assert fixed_plus_one > 8.0 * se  # what a whirl fixed at +1 reads: well outside
 
 
-def test_without_tracker_noise_the_rest_reading_is_the_detuning_with_a_fair_sign() -> None:
-    config = _config({"white_noise_hz_per_sqrt_hz": 0.0, "thermomechanical_noise": False})
-    m = _sim(config, 1).simulate(np.zeros(40_000))
-    est = m.rate_estimate_rad_s
-    slope = matched_slope_hz_per_rad_s(config.operating_point())
-    # No tracker noise: no swaps, so the sign is the whirl reading and |estimate| the split.
-    assert_array_equal(np.sign(est), m.whirl)
-    assert_allclose(np.abs(est), (m.upper_hz - m.lower_hz) / slope, rtol=1e-6)
-    # Mean |estimate|: sigma sqrt(2/pi) / S; the slow processes of one seed spread it by ~15 %.
-    assert_allclose(
-        np.mean(np.abs(est)), rest_rectification_rad_s(_sigma_hz(config), slope), rtol=0.3
-    )
-    assert abs(float(np.mean(est))) < 4.0 * math.sqrt(float(np.mean(est**2)) / est.size)
+def test_at_rest_the_estimate_is_the_signed_detuning() -> None:
+    """Without tracker noise nothing swaps: the whirl at rest says which mode is lower and the
+    estimate is the split over the slope with that sign. A held detuning (here 1 K either
+    way, the budget's dead band per kelvin) reads one steady rate of its own sign."""
+    quiet = {"white_noise_hz_per_sqrt_hz": 0.0, "thermomechanical_noise": False}
+    readings = []
+    for temperature_k in (299.0, 301.0):
+        config = _config({**quiet, "temperature_k": temperature_k})
+        m = _sim(config, 1).simulate(np.zeros(SAMPLES))
+        est = m.rate_estimate_rad_s
+        slope = matched_slope_hz_per_rad_s(config.operating_point())
+        assert_array_equal(np.sign(est), m.whirl)
+        # The mean frequency moves 29 ppm/K with the temperature, the inversion with it.
+        assert_allclose(np.abs(est), (m.upper_hz - m.lower_hz) / slope, rtol=1e-4)
+        assert len(set(m.whirl.tolist())) == 1  # 1 K of detuning outweighs the noise's
+        readings.append(float(np.mean(est)))
+    dead_band = budget_of(defaults()).dead_band_rad_s_per_k
+    # Opposite signs, the dead band's size (first order in the kelvin: within 5 %).
+    assert readings[0] * readings[1] < 0
+    assert_allclose(np.abs(readings), dead_band, rtol=0.05)
 
 
-def test_rest_samples_are_the_same_split_any_way() -> None:
-    """The rest whirl's own stream: step and simulate, however split, give one record."""
-    config = _config({})
+@pytest.mark.parametrize("overrides", [{}, PRODUCT_GYRO], ids=["default", "product"])
+def test_rest_samples_are_the_same_split_any_way(overrides: Mapping[str, Any]) -> None:
+    """The whirl at rest from each sample's own detuning: step and simulate, however split,
+    give one record."""
+    config = _config(overrides)
     rng = np.random.default_rng(5)
     rates = np.where(rng.random(3000) < 0.5, 0.0, 0.2)
     whole = _sim(config, 9).simulate(rates)
@@ -170,6 +187,7 @@ def test_rest_samples_are_the_same_split_any_way() -> None:
     )
     assert_array_equal(est, whole.rate_estimate_rad_s)
     assert_array_equal(whirl, whole.whirl)
+    assert set(whole.whirl[rates == 0.0].tolist()) == {-1, 1}
 
 
 def test_at_the_mismatched_point_the_tracker_noise_rectifies() -> None:
