@@ -190,7 +190,9 @@ class ImuMotion(NamedTuple):
 
 
 _ENDIAN = {b"\x00\x01": "<", b"\x00\x00": ">"}  # CDR little- and big-endian encapsulation
-_IMU_MOTION = {e: struct.Struct(f"{e}3d9d3d9d") for e in _ENDIAN.values()}
+# Angular velocity (3), its covariance skipped (72 bytes), linear acceleration (3) and the
+# first element of its covariance.
+_IMU_MOTION = {e: struct.Struct(f"{e}3d72x4d") for e in _ENDIAN.values()}
 _UINT32 = {e: struct.Struct(f"{e}I") for e in _ENDIAN.values()}
 _IMU_MOTION_AT = 8 * (4 + 9)  # angular velocity after orientation and its covariance
 
@@ -227,8 +229,8 @@ def imu_motion(payload: bytes) -> ImuMotion:
     if len(payload) != start + 8 * _IMU_F64:
         msg = f"not a CDR {IMU} ({len(payload)} bytes, {start + 8 * _IMU_F64} expected)"
         raise BagError(msg)
-    v = _IMU_MOTION[endian].unpack_from(payload, start + _IMU_MOTION_AT)
-    return ImuMotion(frame, (v[0], v[1], v[2]), (v[12], v[13], v[14]), v[15])
+    wx, wy, wz, ax, ay, az, cov0 = _IMU_MOTION[endian].unpack_from(payload, start + _IMU_MOTION_AT)
+    return ImuMotion(frame, (wx, wy, wz), (ax, ay, az), cov0)
 
 
 _VECTOR3 = {e: struct.Struct(f"{e}3d") for e in _ENDIAN.values()}

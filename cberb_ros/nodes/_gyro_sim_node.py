@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Iterator, Mapping
+from math import isfinite
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -51,7 +52,7 @@ from ..sensor.measurement import FmGyroSimulator, Sample
 from ..sensor.profiles import RateProfile
 from ..sensor.settings import GYRO_SIM, PROFILE_NAMES
 from ..sensor.three_axis import ThreeAxisGyro, ThreeAxisSample
-from ..sensor.truth import Vector3, applied_vector, finite, rates_on_axes
+from ..sensor.truth import Vector3, applied_vector, rates_on_axes
 from ._common import (
     COMMAND_QOS,
     INPUT_QOS,
@@ -73,6 +74,11 @@ __all__ = ["GyroSimNode"]
 # back-filling every missed sample.
 _MAX_CATCH_UP_NS = NS_PER_S // 2
 _THROTTLE_S = 5.0
+
+
+def _component(axis: str) -> int:
+    """Index of the rate component that drives the one-axis model (x's for the unit)."""
+    return AXES.index(axis) if axis in AXES else 0
 
 
 class GyroSimNode(ConfiguredNode):
@@ -106,6 +112,7 @@ class GyroSimNode(ConfiguredNode):
                 temperature=self.temperature,
             )
         self._axis = str(cfg["sensitive_axis"])
+        self._axis_index = _component(self._axis)
         self._records(str(cfg["frame_id"]))
         self._input = str(cfg["input"])
         self._input_topic = RATE_INPUTS[self._input]
@@ -238,6 +245,7 @@ class GyroSimNode(ConfiguredNode):
                 self._profile_t0 = None
         if changed & {"frame_id", "sensitive_axis"}:
             self._axis = str(cfg["sensitive_axis"])
+            self._axis_index = _component(self._axis)
             if self._sim is not None:  # (a change to or from xyz is refused)
                 self._sim.retune(sensitive_axis=self._axis)
             self._records(str(cfg["frame_id"]))
@@ -300,7 +308,7 @@ class GyroSimNode(ConfiguredNode):
         if self._unit is not None:
             self._on_command_xyz(vector)
             return
-        value = rates_on_axes(vector, self._axis)[0]
+        value = vector[self._axis_index]
         if not math.isfinite(value):
             self._counts["dropped"] += 1
             self._totals["dropped"] += 1
@@ -340,7 +348,11 @@ class GyroSimNode(ConfiguredNode):
 
     def _take_truth(self, rate_xyz: Vector3, accel: Vector3 | None, frame: str) -> None:
         """Hold a truth message's rate (and acceleration) until the next; drop a non-finite one."""
-        if not finite(rate_xyz, accel):
+        wx, wy, wz = rate_xyz
+        ok = isfinite(wx) and isfinite(wy) and isfinite(wz)
+        if ok and accel is not None:
+            ok = isfinite(accel[0]) and isfinite(accel[1]) and isfinite(accel[2])
+        if not ok:
             self._count_dropped()
             self.get_logger().warning(
                 f"dropped {self._input_topic} with angular velocity {rate_xyz!r}"
@@ -352,8 +364,8 @@ class GyroSimNode(ConfiguredNode):
         self._truth_xyz = rate_xyz
         self.truth_acceleration_m_s2 = accel
         # The component on the sensitive axis drives the one-axis model.
-        self._command = rates_on_axes(rate_xyz, self._axis)[0]
-        self._command_xyz = (float(rate_xyz[0]), float(rate_xyz[1]), float(rate_xyz[2]))
+        self._command = float(rate_xyz[self._axis_index])
+        self._command_xyz = (float(wx), float(wy), float(wz))
         self._have_command = True
         # Taken at a tick: that tick's clock (an executor's callback reads the clock).
         self._truth_ns = self._now_ns if self._now_ns else self._clock_ns()
