@@ -6,7 +6,10 @@ gyro_sim's live bias and noise parameters (start-up query, then ``/parameter_eve
 both invert at the same operating point. With ``sensitive_axis`` xyz (and the simulator's
 ``seed`` and ``device_spread``, so that it draws the same three devices) it subscribes
 ``modal_frequencies/x``, ``/y``, ``/z``, inverts each with its own gyro's operating point and
-publishes the three rates of a stamp in one Imu. See docs/nodes.md.
+publishes the three rates of a stamp in one Imu. The read-only settings it cannot copy (the
+device, ``quality_factor``, and under xyz ``seed`` and ``device_spread``) are compared with the
+simulator's at the start-up query; a difference is logged as an error with the arguments
+that fix it and reported in diagnostics (``simulator_mismatch``). See docs/nodes.md.
 """
 
 from __future__ import annotations
@@ -37,7 +40,7 @@ from ..interfaces import (
 from ..model.reduced import OperatingPoint
 from ..sensor.diagnostics import diagnose, diagnose_axes
 from ..sensor.estimation import RateEstimator, VarianceCache
-from ..sensor.settings import ESTIMATOR
+from ..sensor.settings import CHECKED_NAMES, ESTIMATOR, UNIT_DRAW_NAMES
 from ._common import (
     INPUT_QOS,
     SENSOR_QOS,
@@ -61,6 +64,15 @@ def _resolve_node_name(name: str, namespace: str) -> str:
     if name.startswith("/"):
         return "/" + name.strip("/")
     return namespace.rstrip("/") + "/" + name.strip("/")
+
+
+def _ros_value(value: Any) -> str:
+    """A parameter value as a ``-p name:=value`` argument (a float keeps its point for YAML)."""
+    text = repr(value)
+    if isinstance(value, float) and "." not in text and "e" in text:
+        mantissa, exponent = text.split("e")
+        text = f"{mantissa}.0e{exponent}"
+    return text
 
 
 class RateEstimatorNode(ConfiguredNode):
@@ -92,6 +104,7 @@ class RateEstimatorNode(ConfiguredNode):
         self._synced = False
         self._event_seq = 0
         self._sync_future: Future | None = None
+        self._mismatch: list[str] = []
         if cfg["follow_simulator"]:
             self._events = self.create_subscription(
                 ParameterEvent,
@@ -168,7 +181,8 @@ class RateEstimatorNode(ConfiguredNode):
             return
         if self._synced or self._sync_future is not None:
             return
-        request = GetParameters.Request(names=list(FOLLOWED_NAMES))
+        names = (*FOLLOWED_NAMES, *CHECKED_NAMES)
+        request = GetParameters.Request(names=list(names))
         seq = self._event_seq
         future = self._client.call_async(request)
         self._sync_future = future
@@ -180,15 +194,34 @@ class RateEstimatorNode(ConfiguredNode):
             response = f.result()
             if response is None:
                 return
-            params = [
-                Parameter.from_parameter_msg(ParameterMsg(name=n, value=v))
-                for n, v in zip(FOLLOWED_NAMES, response.values, strict=False)
+            got = {
+                n: Parameter.from_parameter_msg(ParameterMsg(name=n, value=v))
+                for n, v in zip(names, response.values, strict=False)
                 if v.type != ParameterType.PARAMETER_NOT_SET
-            ]
-            self._follow(params, "start-up query")
+            }
+            self._follow([got[n] for n in FOLLOWED_NAMES if n in got], "start-up query")
+            self._check_shared({n: got[n].value for n in CHECKED_NAMES if n in got})
             self._synced = True
 
         future.add_done_callback(done)
+
+    def _check_shared(self, theirs: Mapping[str, Any]) -> None:
+        """Report the read-only settings in which this node differs from the simulator."""
+        three = self.axes is not None
+        differ = [
+            n
+            for n, v in theirs.items()
+            if (three or n not in UNIT_DRAW_NAMES) and v != self.config[n]
+        ]
+        self._mismatch = differ
+        if differ:
+            sim = ", ".join(f"{n}={theirs[n]!r}" for n in differ)
+            own = ", ".join(f"{n}={self.config[n]!r}" for n in differ)
+            fix = " ".join(f"-p {n}:={_ros_value(theirs[n])}" for n in differ)
+            self.get_logger().error(
+                f"{self._sim_name} runs with {sim}; this node has {own} (read-only, not "
+                f"followed), so it inverts another device; start it with --ros-args {fix}"
+            )
 
     # Temperature -------------------------------------------------------------------------
     def _watch_temperature(self) -> None:
@@ -283,6 +316,7 @@ class RateEstimatorNode(ConfiguredNode):
             extra=[
                 ("following", following),
                 ("synced_with_simulator", str(self._synced).lower()),
+                ("simulator_mismatch", ",".join(self._mismatch) or "none"),
                 ("estimates_published", str(self._published)),
                 ("dropped_total", str(self._dropped_total)),
                 ("sensitive_axis", str(self.config["sensitive_axis"])),
@@ -400,6 +434,7 @@ class RateEstimatorNode(ConfiguredNode):
             extra=[
                 ("following", following),
                 ("synced_with_simulator", str(self._synced).lower()),
+                ("simulator_mismatch", ",".join(self._mismatch) or "none"),
                 ("estimates_published", str(self._published)),
                 ("dropped_total", str(self._dropped_total)),
                 ("incomplete_stamps_total", str(self._incomplete)),

@@ -36,6 +36,7 @@ from .temperature import TemperatureSettings
 
 __all__ = [
     "BIAS_NAMES",
+    "CHECKED_NAMES",
     "DEVICE_NAMES",
     "ESTIMATOR",
     "FOLLOWED_NAMES",
@@ -46,6 +47,7 @@ __all__ = [
     "PARTS",
     "TEMPERATURE_NAMES",
     "THERMAL_NAMES",
+    "UNIT_DRAW_NAMES",
     "PROFILE_NAMES",
     "SETTINGS",
     "Setting",
@@ -337,6 +339,11 @@ OP_NAMES = frozenset((*DEVICE_NAMES, *BIAS_NAMES))
 # What rate_estimator copies from a running gyro_sim: everything live that changes the
 # inversion, its covariance or the axis it is reported on.
 FOLLOWED_NAMES = tuple(s.name for s in SETTINGS if s.followed)
+# What rate_estimator cannot copy (read-only on both nodes, set at start-up) yet must share
+# with the gyro_sim it follows to invert at the same point: compared at the start-up query.
+CHECKED_NAMES = tuple(s.name for s in SETTINGS if s.read_only and s.nodes == BOTH)
+# Of those, the ones only the three-axis unit uses: they draw its three devices.
+UNIT_DRAW_NAMES = ("device_spread", "seed")
 
 
 def defaults(node: str = GYRO_SIM) -> dict[str, Value]:

@@ -435,3 +435,128 @@ def test_record_of_the_three_axis_unit_keeps_each_axis(tmp_path: Path) -> None:
     assert len(both) > 100
     i, j = np.array(both).T
     np.testing.assert_array_equal(own.angular_velocity_rad_s[i], est.angular_velocity_rad_s[j])
+
+
+def test_play_of_a_three_axis_bag_into_live_rate_estimators(tmp_path: Path) -> None:
+    """A `cberb simulate` bag of the xyz unit (spread devices, drawn misalignment) played
+    back: the player publishes the three frequency topics and declares the unit's
+    parameters; rate_estimator with the bag's seed and device_spread gives the recorded
+    imu/data_raw bit for bit on every axis; one without them reports the mismatch."""
+    from _rosutil import Probe, diag_values, stamp_ns
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import Vector3Stamped
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.parameter import parameter_value_to_python
+
+    from cberb_ros.interfaces import ESTIMATOR_STATUS_SUFFIX, axis_frequencies_topic, status_name
+
+    domain = _domain(4)
+    bag = tmp_path / "xyz"
+    made = Proc(
+        [
+            _script("cberb"),
+            *("simulate", "--profile", "sine", "--amplitude", "2", "--period", "1"),
+            *("--duration", "2", "--rate", "200", "--sensitive-axis", "xyz"),
+            *("--device-spread", "0.002", "--misalignment-std", "0.001", "--seed", "11"),
+            *("--output", str(bag), "--quiet"),
+        ],
+        domain,
+        tmp_path / "simulate.log",
+    )
+    assert made.popen.wait(timeout=60) == 0, made.tail()
+    with BagReader(bag) as reader:
+        config = GyroConfig.from_custom_data(reader.read_custom_data())
+        raw = decode_imu(reader.read_messages(["/imu/data_raw"])["/imu/data_raw"].payloads)
+    assert config.three_axes and config.misalignment_std_rad == 0.001
+    rates = raw.angular_velocity_rad_s.tolist()
+    expected = {int(s): tuple(w) for s, w in zip(raw.stamp_ns, rates, strict=True)}
+    assert np.all(np.ptp(raw.angular_velocity_rad_s, axis=0) > 1.0), "every axis turns"
+    axes = [axis_frequencies_topic(a) for a in "xyz"]
+    xyz = ["-p", "simulator_node:=/cberb_player", "-p", "sensitive_axis:=xyz"]
+    drawn = ["-p", "seed:=11", "-p", "device_spread:=0.002"]
+    # The second starts without the unit's draw (read-only, so it cannot follow it).
+    elsewhere = ["-r", "__node:=unmatched", "-r", "rate_estimate:=/unmatched/rate_estimate"]
+    estimators = [
+        Proc([_script("rate_estimator"), "--ros-args", *xyz, *args], domain, tmp_path / log)
+        for args, log in ((drawn, "est.log"), (elsewhere, "unmatched.log"))
+    ]
+    probe = Probe(domain, "bag_play_xyz_probe")
+    exact: list[int] = []
+    unmatched: list[Imu] = []
+    heard = dict.fromkeys(axes, 0)
+    diag: dict[str, dict[str, str]] = {}
+
+    def same(msg: Imu) -> bool:
+        w = msg.angular_velocity
+        return expected.get(stamp_ns(msg)) == (w.x, w.y, w.z)
+
+    def on_estimate(msg: Imu) -> None:
+        if same(msg):
+            exact.append(stamp_ns(msg))
+
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        for s in msg.status:
+            diag[s.name] = diag_values(s)
+
+    def counter(topic: str) -> Callable[[Vector3Stamped], None]:
+        def count(_: Vector3Stamped) -> None:
+            heard[topic] += 1
+
+        return count
+
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
+    probe.node.create_subscription(Imu, "/rate_estimate", on_estimate, qos)
+    probe.node.create_subscription(Imu, "/unmatched/rate_estimate", unmatched.append, qos)
+    probe.node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 10)
+    for t in axes:
+        probe.node.create_subscription(Vector3Stamped, t, counter(t), qos)
+    good = status_name("/rate_estimator", ESTIMATOR_STATUS_SUFFIX)
+    bad = status_name("/unmatched", ESTIMATOR_STATUS_SUFFIX)
+    player = Proc(
+        [_script("cberb"), "play", str(bag), "--topics", *axes, "--loop", "--json"],
+        domain,
+        tmp_path / "play.log",
+    )
+    try:
+
+        def done() -> bool:
+            assert player.alive(), player.tail()
+            return (
+                len(exact) >= 200
+                and min(heard.values()) >= 200
+                and diag.get(good, {}).get("synced_with_simulator") == "true"
+                and diag.get(bad, {}).get("synced_with_simulator") == "true"
+            )
+
+        ok = probe.spin_until(done, DEADLINE_S)
+        assert ok, (
+            f"{len(exact)} estimates equal to imu/data_raw, frequencies heard {heard}, "
+            f"diagnostics {sorted(diag)}; player: {player.tail(3)}; "
+            f"rate_estimator: {estimators[0].tail(3)}"
+        )
+        # The player declares the unit's parameters, the bag's values.
+        client = probe.client(GetParameters, "/cberb_player/get_parameters")
+        names = ["sensitive_axis", "device_spread", "seed", "misalignment_std_rad"]
+        names += ["misalignment_rad", "vdc_drive", "mode_match"]
+        answer = probe.call(client, GetParameters.Request(names=names))
+        values = answer.values
+        declared = {n: parameter_value_to_python(v) for n, v in zip(names, values, strict=True)}
+    finally:
+        code, out = player.stop(signal.SIGINT)
+        for p in estimators:
+            p.stop()
+        probe.close()
+    bag_params = config.parameters()
+    assert declared == {n: bag_params[n] for n in names} | {
+        "misalignment_rad": list(bag_params["misalignment_rad"])
+    }
+    assert diag[good]["simulator_mismatch"] == "none", diag[good]
+    assert diag[good]["sensitive_axis"] == "xyz"
+    assert diag[bad]["simulator_mismatch"] == "device_spread,seed", diag[bad]
+    fix = "start it with --ros-args -p device_spread:=0.002 -p seed:=11"
+    assert any(fix in line for line in estimators[1].lines), estimators[1].tail()
+    assert not any(same(m) for m in unmatched), "other devices, other rates"
+    assert code == 0, player.lines[-5:]
+    result = json.loads(out)
+    assert result["parameters_declared"] and result["stopped_by"] == "SIGINT"
+    assert all(result["published"][t] >= 200 for t in axes), result["published"]
