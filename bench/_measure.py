@@ -6,6 +6,7 @@ that records what it sees and writes an ``.npz`` file when it is stopped with SI
     python bench/_measure.py listen  --topic imu/data_raw --type imu --out L.npz
     python bench/_measure.py command --rate 1000 --hold-ms 10 --out C.npz
     python bench/_measure.py feed    --rate 2000 --out F.npz
+    python bench/_measure.py feed    --rate 1000 --axes --out F.npz   # modal_frequencies/x|y|z
 
 ``listen`` prints ``READY`` on stdout at its first message, so the orchestrator can wait
 for discovery with a deadline and only then open the measurement window.
@@ -273,7 +274,9 @@ def _role_truth(args: argparse.Namespace) -> None:
 
 def _role_feed(args: argparse.Namespace) -> None:
     """Publish ``modal_frequencies`` (x lower_hz, y upper_hz, z whirl) at ``--rate``, stamped
-    with the publication time; the rows cycle through ``feed_frequencies``."""
+    with the publication time; the rows cycle through ``feed_frequencies``. With ``--axes``
+    each tick publishes the row on ``<topic>/x``, ``/y`` and ``/z`` with one stamp (the
+    three-axis unit of identical default devices); ``pub_ns`` has one entry per tick."""
     import rclpy
     from geometry_msgs.msg import Vector3Stamped
     from rclpy.node import Node
@@ -281,7 +284,8 @@ def _role_feed(args: argparse.Namespace) -> None:
     table = feed_frequencies(args.levels).tolist()
     rclpy.init()
     node = Node("bench_feeder")
-    pub = node.create_publisher(Vector3Stamped, args.topic, 100)
+    topics = [f"{args.topic}/{a}" for a in "xyz"] if args.axes else [args.topic]
+    publish = [node.create_publisher(Vector3Stamped, t, 100).publish for t in topics]
     pub_ns: list[int] = []
     msg = Vector3Stamped()
     msg.header.frame_id = "bench"
@@ -299,7 +303,8 @@ def _role_feed(args: argparse.Namespace) -> None:
         v.z = whirl
         t = now()
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t, 1_000_000_000)
-        pub.publish(msg)
+        for pub in publish:
+            pub(msg)
         pub_ns.append(t)
 
     node.create_timer(1.0 / args.rate, on_timer)
@@ -559,6 +564,9 @@ def _main(argv: list[str] | None = None) -> None:
     p.add_argument("--topic", default="modal_frequencies")
     p.add_argument("--rate", type=float, default=2000.0)
     p.add_argument("--levels", type=int, default=101)
+    p.add_argument(
+        "--axes", action="store_true", help="publish on <topic>/x, /y and /z, one stamp a tick"
+    )
     p.add_argument("--out", required=True)
     add_executor_arg(p)
     p = sub.add_parser("truth")

@@ -2,6 +2,7 @@
 
     python bench/baselines.py timer --rate 1000 --executor events-future-1s
     python bench/baselines.py republish --executor events-future-1s
+    python bench/baselines.py republish --axes --executor events-future-1s
 
 ``timer`` publishes one constant ``sensor_msgs/Imu`` on ``imu/data_raw`` from a timer, the
 least a node publishing at that rate can do. With ``--follow`` it also subscribes
@@ -10,7 +11,9 @@ command's x in ``angular_velocity.x`` and the tick's system time in its stamp: t
 node reflecting commands can do, the baseline for command-to-output latency.
 ``republish`` subscribes ``modal_frequencies`` (``Vector3Stamped``) and publishes each
 message as an ``Imu`` on ``rate_estimate``, header (stamp) copied, vector in
-``angular_velocity``.
+``angular_velocity``. With ``--axes`` it subscribes ``modal_frequencies/x``, ``/y``, ``/z``
+and publishes one Imu when the three messages of a stamp have arrived (the least the
+three-axis rate_estimator does: three callbacks and a join per sample).
 
 QoS is the nodes' (cberb_ros.nodes._common, not imported to stay bare): outputs reliable
 keep-last 100, ``modal_frequencies`` best effort keep-last 100, ``spin_rate_cmd`` best effort
@@ -85,6 +88,34 @@ def republish_node() -> Any:
     return node
 
 
+def republish_axes_node() -> Any:
+    from geometry_msgs.msg import Vector3Stamped
+    from rclpy.node import Node
+    from sensor_msgs.msg import Imu
+
+    node = Node("bare_republisher")
+    pub = node.create_publisher(Imu, "rate_estimate", _qos(True))
+    out = Imu()
+    publish = pub.publish
+    seen: dict[tuple[int, int], int] = {}  # stamp -> messages of it so far
+
+    def on_msg(msg: Any) -> None:
+        key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        count = seen.pop(key, 0) + 1
+        if count < 3:
+            seen[key] = count
+            if len(seen) > 64:  # a lost message leaves its stamp behind
+                seen.pop(next(iter(seen)))
+            return
+        out.header = msg.header
+        out.angular_velocity = msg.vector
+        publish(out)
+
+    for a in "xyz":
+        node.create_subscription(Vector3Stamped, f"modal_frequencies/{a}", on_msg, _qos(False))
+    return node
+
+
 def main(argv: list[str] | None = None) -> None:
     import rclpy
 
@@ -97,10 +128,14 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--follow", action="store_true", help="reflect spin_rate_cmd x, stamp ticks")
     _measure.add_executor_arg(p)
     p = sub.add_parser("republish")
+    p.add_argument("--axes", action="store_true", help="modal_frequencies/x|y|z, one Imu a stamp")
     _measure.add_executor_arg(p)
     args = ap.parse_args(ros_args)
     rclpy.init(args=["x", *argv])
-    node = timer_node(args.rate, args.follow) if args.kind == "timer" else republish_node()
+    if args.kind == "timer":
+        node = timer_node(args.rate, args.follow)
+    else:
+        node = republish_axes_node() if args.axes else republish_node()
     _measure.spin(node, args.executor)
 
 

@@ -14,6 +14,9 @@ Cases, in this order (pairs adjacent in time, so drifting machine load hits both
       gyro_sim      noise:=false (the ideal sensor: no tracker lag) } latency
       bare-follow-single   the same bare node on SingleThreadedExecutor (the nodes' fallback)
   estimator         feeder at 2 kHz into baselines.py republish, then into rate_estimator
+  estimator-xyz     at 1 kHz: one topic into republish and the one-axis rate_estimator,
+                    then modal_frequencies/x|y|z (three messages a sample) into
+                    republish --axes and rate_estimator sensitive_axis:=xyz
 
 The bare nodes use the executor the survey finds cheapest (``--executor`` to force one).
 Targets: gyro_sim achieved rate >= 99.5 % of bare, CPU <= 1.5x bare, p99 jitter <= 1.5x
@@ -51,6 +54,7 @@ RATES_HZ = (200.0, 1000.0, 2000.0)
 COMMAND_HZ = 1000.0
 COMMAND_HOLD_MS = 10.0
 FEED_HZ = 2000.0
+FEED_XYZ_HZ = 1000.0  # samples a second, each three messages (one per axis) for xyz
 TRUTH_HZ = 1000.0
 CMD_LO, CMD_HI, CMD_LEVELS = -20.0, 20.0, 41
 TARGET_RATE_RATIO = 0.995
@@ -77,6 +81,7 @@ class Case:
     rate_hz: float
     command: bool = False
     feed: bool = False
+    feed_axes: bool = False  # the feeder publishes modal_frequencies/x|y|z (one stamp a tick)
     truth: bool = False  # a truth/imu feeder at 1 kHz (input:=imu)
     levels: bool = False  # outputs carry the command in angular_velocity.x
     meta: dict[str, Any] = field(default_factory=dict)
@@ -111,7 +116,7 @@ def _helper_role(case: Case) -> tuple[str, list[str]] | None:
             str(CMD_LEVELS),
         ]
     if case.feed:
-        return "feed", ["--rate", str(FEED_HZ)]
+        return "feed", ["--rate", str(case.rate_hz), *(["--axes"] if case.feed_axes else [])]
     if case.truth:
         return "truth", ["--rate", str(TRUTH_HZ)]
     return None
@@ -320,6 +325,46 @@ def build_cases(args: argparse.Namespace, baseline_executor: str) -> list[Case]:
             meta={"group": "estimator"},
         ),
     ]
+    # The three-axis estimator: three frequency callbacks per sample instead of one.
+    republish = [PY, os.path.join(HERE, "baselines.py"), "republish"]
+    xyz = ["--ros-args", "-p", "sensitive_axis:=xyz"]
+    r = f"{FEED_XYZ_HZ:g}"
+    cases += [
+        Case(
+            f"bare-republish@{r}",
+            [*republish, "--executor", baseline_executor],
+            "rate_estimate",
+            FEED_XYZ_HZ,
+            feed=True,
+            meta={"group": "estimator-xyz", "executor": baseline_executor},
+        ),
+        Case(
+            f"rate_estimator@{r}",
+            NODE_CMD["rate_estimator"],
+            "rate_estimate",
+            FEED_XYZ_HZ,
+            feed=True,
+            meta={"group": "estimator-xyz"},
+        ),
+        Case(
+            f"bare-republish-xyz@{r}",
+            [*republish, "--axes", "--executor", baseline_executor],
+            "rate_estimate",
+            FEED_XYZ_HZ,
+            feed=True,
+            feed_axes=True,
+            meta={"group": "estimator-xyz", "executor": baseline_executor},
+        ),
+        Case(
+            f"rate_estimator-xyz@{r}",
+            [*NODE_CMD["rate_estimator"], *xyz],
+            "rate_estimate",
+            FEED_XYZ_HZ,
+            feed=True,
+            feed_axes=True,
+            meta={"group": "estimator-xyz"},
+        ),
+    ]
     return cases
 
 
@@ -431,6 +476,22 @@ def summarise(results: list[dict[str, Any]]) -> dict[str, Any]:
     est["rate_ratio"] = est["est_rate_hz"] / est["bare_rate_hz"]
     est["pass_cpu"] = bool(est["cpu_ratio"] <= TARGET_CPU_RATIO)
     s["estimator"] = est
+    r = f"{FEED_XYZ_HZ:g}"
+    names = {
+        "bare": f"bare-republish@{r}",
+        "one": f"rate_estimator@{r}",
+        "bare_xyz": f"bare-republish-xyz@{r}",
+        "xyz": f"rate_estimator-xyz@{r}",
+    }
+    ex: dict[str, Any] = {"feed_hz": FEED_XYZ_HZ}
+    for k, c in names.items():
+        for key in ("cpu_percent", "rate_hz", "fed_rate_hz", "latency_p50_ms", "latency_p99_ms"):
+            ex[f"{k}_{key}"] = med(c, key)
+    ex["xyz_vs_one_cpu_ratio"] = ex["xyz_cpu_percent"] / ex["one_cpu_percent"]
+    ex["xyz_vs_bare_cpu_ratio"] = ex["xyz_cpu_percent"] / ex["bare_cpu_percent"]
+    ex["xyz_vs_bare_xyz_cpu_ratio"] = ex["xyz_cpu_percent"] / ex["bare_xyz_cpu_percent"]
+    ex["one_vs_bare_cpu_ratio"] = ex["one_cpu_percent"] / ex["bare_cpu_percent"]
+    s["estimator_xyz"] = ex
     s["survey"] = {
         k.split(":", 1)[1]: {
             "rate_hz": med(k, "rate_hz"),
@@ -529,6 +590,33 @@ def print_table(s: dict[str, Any], baseline_executor: str) -> None:
         f"ratios: CPU {e['cpu_ratio']:.2f} ({_ok(e['pass_cpu'])}), output rate "
         f"{e['rate_ratio']:.3f}, latency p99 {e['lat_p99_ratio']:.2f}; added latency "
         f"p50 {e['added_lat_p50_ms']:+.3f} ms, p99 {e['added_lat_p99_ms']:+.3f} ms"
+    )
+
+    x = s["estimator_xyz"]
+    print(
+        f"\nrate_estimator sensitive_axis xyz vs one axis vs bare republisher "
+        f"({baseline_executor}), {x['feed_hz']:g} samples/s (xyz: three messages a sample)"
+    )
+    print(
+        f"{'node':24s} {'in Hz':>7s} {'out Hz':>8s} {'CPU %':>7s} "
+        f"{'stamp->recv p50':>15s} {'p99 ms':>8s}"
+    )
+    rows = (
+        ("bare republish", "bare"),
+        ("rate_estimator (x)", "one"),
+        ("bare republish --axes", "bare_xyz"),
+        ("rate_estimator (xyz)", "xyz"),
+    )
+    for label, k in rows:
+        print(
+            f"{label:24s} {x[f'{k}_fed_rate_hz']:7.0f} {x[f'{k}_rate_hz']:8.1f} "
+            f"{x[f'{k}_cpu_percent']:7.1f} {x[f'{k}_latency_p50_ms']:15.3f} "
+            f"{x[f'{k}_latency_p99_ms']:8.3f}"
+        )
+    print(
+        f"CPU ratios: xyz / one axis {x['xyz_vs_one_cpu_ratio']:.2f}, xyz / bare "
+        f"{x['xyz_vs_bare_cpu_ratio']:.2f}, xyz / bare --axes "
+        f"{x['xyz_vs_bare_xyz_cpu_ratio']:.2f}, one axis / bare {x['one_vs_bare_cpu_ratio']:.2f}"
     )
 
 
