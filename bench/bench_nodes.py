@@ -487,6 +487,16 @@ def summarise(results: list[dict[str, Any]]) -> dict[str, Any]:
     for k, c in names.items():
         for key in ("cpu_percent", "rate_hz", "fed_rate_hz", "latency_p50_ms", "latency_p99_ms"):
             ex[f"{k}_{key}"] = med(c, key)
+        # Per sample fed: a loaded machine makes the feeder fall short of its rate.
+        ex[f"{k}_cpu_us_per_sample"] = _median(
+            [
+                {"us": r["cpu_percent"] * 1e4 / r["fed_rate_hz"]}
+                for r in by.get(c, [])
+                if r.get("fed_rate_hz", 0) > 0
+            ],
+            "us",
+        )
+    ex["xyz_vs_one_cpu_us_ratio"] = ex["xyz_cpu_us_per_sample"] / ex["one_cpu_us_per_sample"]
     ex["xyz_vs_one_cpu_ratio"] = ex["xyz_cpu_percent"] / ex["one_cpu_percent"]
     ex["xyz_vs_bare_cpu_ratio"] = ex["xyz_cpu_percent"] / ex["bare_cpu_percent"]
     ex["xyz_vs_bare_xyz_cpu_ratio"] = ex["xyz_cpu_percent"] / ex["bare_xyz_cpu_percent"]
@@ -598,7 +608,7 @@ def print_table(s: dict[str, Any], baseline_executor: str) -> None:
         f"({baseline_executor}), {x['feed_hz']:g} samples/s (xyz: three messages a sample)"
     )
     print(
-        f"{'node':24s} {'in Hz':>7s} {'out Hz':>8s} {'CPU %':>7s} "
+        f"{'node':24s} {'in Hz':>7s} {'out Hz':>8s} {'CPU %':>7s} {'us/sample':>9s} "
         f"{'stamp->recv p50':>15s} {'p99 ms':>8s}"
     )
     rows = (
@@ -610,11 +620,13 @@ def print_table(s: dict[str, Any], baseline_executor: str) -> None:
     for label, k in rows:
         print(
             f"{label:24s} {x[f'{k}_fed_rate_hz']:7.0f} {x[f'{k}_rate_hz']:8.1f} "
-            f"{x[f'{k}_cpu_percent']:7.1f} {x[f'{k}_latency_p50_ms']:15.3f} "
+            f"{x[f'{k}_cpu_percent']:7.1f} {x[f'{k}_cpu_us_per_sample']:9.0f} "
+            f"{x[f'{k}_latency_p50_ms']:15.3f} "
             f"{x[f'{k}_latency_p99_ms']:8.3f}"
         )
     print(
-        f"CPU ratios: xyz / one axis {x['xyz_vs_one_cpu_ratio']:.2f}, xyz / bare "
+        f"CPU ratios: xyz / one axis {x['xyz_vs_one_cpu_ratio']:.2f} (per sample "
+        f"{x['xyz_vs_one_cpu_us_ratio']:.2f}), xyz / bare "
         f"{x['xyz_vs_bare_cpu_ratio']:.2f}, xyz / bare --axes "
         f"{x['xyz_vs_bare_xyz_cpu_ratio']:.2f}, one axis / bare {x['one_vs_bare_cpu_ratio']:.2f}"
     )
