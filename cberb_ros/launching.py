@@ -30,6 +30,7 @@ __all__ = [
     "argument_table",
     "declared_arguments",
     "default_bag_dir",
+    "estimator_parameters_of_bag",
     "gyro_remappings",
     "is_true",
     "node_parameters",
@@ -207,6 +208,25 @@ def play_command(
     if loop:
         cmd.append("--loop")
     return [*cmd, "--topics", *topics]
+
+
+def estimator_parameters_of_bag(custom_data: Mapping[str, str]) -> dict[str, object]:
+    """What rate_estimator takes at start-up to invert a bag's stream (``replay.launch.py``).
+
+    Its ``sensitive_axis`` (a change to or from ``xyz`` is refused live) and the read-only
+    settings it cannot follow from the player (``CHECKED_NAMES``: the device,
+    ``quality_factor``, ``seed``, ``device_spread``), the bag's values; empty for a bag
+    without the cberb_ros configuration (the estimator's own values then hold).
+    """
+    from .bags.config import GyroConfig
+    from .bags.errors import BagError
+    from .sensor.settings import CHECKED_NAMES
+
+    try:
+        params = GyroConfig.from_custom_data(custom_data).parameters()
+    except BagError:
+        return {}
+    return {n: params[n] for n in ("sensitive_axis", *CHECKED_NAMES)}
 
 
 def play_topics(bag_topics: Iterable[str], estimate_topic: str | None) -> list[str]:

@@ -4,8 +4,9 @@
     ros2 launch cberb_ros replay.launch.py with_estimator:=false loop:=true
 
 ``cberb play`` publishes the bag's topics at their recorded spacing and /clock from the
-bag's log time; rate_estimator runs with ``use_sim_time`` and follows the player's
-parameters (the bag's operating point), publishing a new ``rate_estimate`` in place of the
+bag's log time; rate_estimator runs with ``use_sim_time``, starts with the bag's axis and
+read-only settings (device, seed, device_spread) and follows the player's live parameters
+(the bag's operating point), publishing a new ``rate_estimate`` in place of the
 recorded one. The stack's own nodes, included next to this file, take ``use_sim_time:=true``.
 The launch ends when the bag has played (unless ``loop``).
 """
@@ -33,6 +34,7 @@ from cberb_ros.launching import (
     RATE_ESTIMATE_RELATIVE,
     LaunchArgumentError,
     absolute_namespace,
+    estimator_parameters_of_bag,
     is_true,
     play_command,
     play_topics,
@@ -98,6 +100,8 @@ def _entities(context: LaunchContext) -> list[object]:
     try:
         with BagReader(bag) as reader:
             topics = play_topics(reader.topics, estimate)
+            # What the estimator cannot follow live (the axis, the drawn xyz devices).
+            at_start = estimator_parameters_of_bag(reader.read_custom_data())
     except (BagError, OSError) as exc:
         msg = f"bag: {exc}"
         raise LaunchArgumentError(msg) from None
@@ -126,7 +130,7 @@ def _entities(context: LaunchContext) -> list[object]:
                 executable="rate_estimator",
                 name="rate_estimator",
                 namespace=namespace,
-                parameters=[{"use_sim_time": True, "simulator_node": PLAYER_NODE}],
+                parameters=[{"use_sim_time": True, "simulator_node": PLAYER_NODE, **at_start}],
                 output="screen",
             )
         )

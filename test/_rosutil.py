@@ -74,9 +74,10 @@ def ros_args(params: dict[str, Any], namespace: str | None = None) -> list[str]:
     out = ["--ros-args"]
     if namespace:
         out += ["-r", f"__ns:={namespace}"]
+    from cberb_ros.nodes._parameters import argument_text
+
     for k, v in params.items():
-        text = str(v).lower() if isinstance(v, bool) else repr(v) if isinstance(v, float) else v
-        out += ["-p", f"{k}:={text}"]
+        out += ["-p", f"{k}:={argument_text(v)}"]
     return out
 
 

@@ -235,3 +235,20 @@ def test_bool_values() -> None:
     ]
     with pytest.raises(LaunchArgumentError, match="boolean"):
         launching.is_true("yes")
+
+
+def test_estimator_parameters_of_bag_are_what_the_estimator_cannot_follow() -> None:
+    """replay.launch.py starts rate_estimator with the bag's axis and read-only settings."""
+    from cberb_ros.bags.config import GyroConfig
+    from cberb_ros.sensor.settings import CHECKED_NAMES, setting
+
+    values = {"sensitive_axis": "xyz", "device_spread": 0.002, "seed": 11, "beam_width": 9e-6}
+    config = GyroConfig.from_parameters({**values, "vdc_drive": 11.0}, source="simulate")
+    params = launching.estimator_parameters_of_bag(config.custom_data())
+    assert list(params) == ["sensitive_axis", *CHECKED_NAMES]
+    assert {k: params[k] for k in values} == values
+    assert params["quality_factor"] == setting("quality_factor").default
+    assert "vdc_drive" not in params  # live: followed from the player
+    assert launching.estimator_parameters_of_bag({}) == {}
+    source = _source("replay.launch.py")
+    assert "estimator_parameters_of_bag(reader.read_custom_data())" in source

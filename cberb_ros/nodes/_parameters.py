@@ -41,6 +41,7 @@ __all__ = [
     "OP_NAMES",
     "PROFILE_NAMES",
     "ParamSpec",
+    "argument_text",
     "check_vdc_drive",
     "coerce",
     "descriptor",
@@ -79,6 +80,23 @@ def descriptor(spec: Setting) -> ParameterDescriptor:
     if spec.choices:
         d.additional_constraints = "one of: " + ", ".join(spec.choices)
     return d
+
+
+def argument_text(value: Value) -> str:
+    """A value as the text of a ``--ros-args -p name:=value`` argument.
+
+    The argument is read as YAML, where ``1e-05`` is a string: a float keeps its point
+    (``1.0e-05``). Booleans are ``true``/``false``, arrays ``[a, b]``.
+    """
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, tuple | list):
+        return "[" + ", ".join(argument_text(v) for v in value) + "]"
+    text = repr(value) if isinstance(value, float) else str(value)
+    if isinstance(value, float) and "." not in text and "e" in text:
+        mantissa, exponent = text.split("e")
+        text = f"{mantissa}.0e{exponent}"
+    return text
 
 
 _ROS_TYPES = {

@@ -49,7 +49,7 @@ from ._common import (
     to_status,
     until_shutdown,
 )
-from ._parameters import FOLLOWED_NAMES, specs
+from ._parameters import FOLLOWED_NAMES, argument_text, specs
 
 __all__ = ["RateEstimatorNode"]
 
@@ -64,15 +64,6 @@ def _resolve_node_name(name: str, namespace: str) -> str:
     if name.startswith("/"):
         return "/" + name.strip("/")
     return namespace.rstrip("/") + "/" + name.strip("/")
-
-
-def _ros_value(value: Any) -> str:
-    """A parameter value as a ``-p name:=value`` argument (a float keeps its point for YAML)."""
-    text = repr(value)
-    if isinstance(value, float) and "." not in text and "e" in text:
-        mantissa, exponent = text.split("e")
-        text = f"{mantissa}.0e{exponent}"
-    return text
 
 
 class RateEstimatorNode(ConfiguredNode):
@@ -217,7 +208,7 @@ class RateEstimatorNode(ConfiguredNode):
         if differ:
             sim = ", ".join(f"{n}={theirs[n]!r}" for n in differ)
             own = ", ".join(f"{n}={self.config[n]!r}" for n in differ)
-            fix = " ".join(f"-p {n}:={_ros_value(theirs[n])}" for n in differ)
+            fix = " ".join(f"-p {n}:={argument_text(theirs[n])}" for n in differ)
             self.get_logger().error(
                 f"{self._sim_name} runs with {sim}; this node has {own} (read-only, not "
                 f"followed), so it inverts another device; start it with --ros-args {fix}"

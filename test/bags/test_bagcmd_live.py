@@ -440,15 +440,17 @@ def test_record_of_the_three_axis_unit_keeps_each_axis(tmp_path: Path) -> None:
 def test_play_of_a_three_axis_bag_into_live_rate_estimators(tmp_path: Path) -> None:
     """A `cberb simulate` bag of the xyz unit (spread devices, drawn misalignment) played
     back: the player publishes the three frequency topics and declares the unit's
-    parameters; rate_estimator with the bag's seed and device_spread gives the recorded
-    imu/data_raw bit for bit on every axis; one without them reports the mismatch."""
-    from _rosutil import Probe, diag_values, stamp_ns
+    parameters; rate_estimator started as replay.launch.py starts it (the bag's axis, seed,
+    device_spread and device) gives the recorded imu/data_raw bit for bit on every axis; one
+    with the axis alone reports the mismatch with the arguments that fix it."""
+    from _rosutil import Probe, diag_values, ros_args, stamp_ns
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import Vector3Stamped
     from rcl_interfaces.srv import GetParameters
     from rclpy.parameter import parameter_value_to_python
 
     from cberb_ros.interfaces import ESTIMATOR_STATUS_SUFFIX, axis_frequencies_topic, status_name
+    from cberb_ros.launching import estimator_parameters_of_bag
 
     domain = _domain(4)
     bag = tmp_path / "xyz"
@@ -465,20 +467,29 @@ def test_play_of_a_three_axis_bag_into_live_rate_estimators(tmp_path: Path) -> N
     )
     assert made.popen.wait(timeout=60) == 0, made.tail()
     with BagReader(bag) as reader:
-        config = GyroConfig.from_custom_data(reader.read_custom_data())
+        custom = reader.read_custom_data()
         raw = decode_imu(reader.read_messages(["/imu/data_raw"])["/imu/data_raw"].payloads)
+    config = GyroConfig.from_custom_data(custom)
     assert config.three_axes and config.misalignment_std_rad == 0.001
     rates = raw.angular_velocity_rad_s.tolist()
     expected = {int(s): tuple(w) for s, w in zip(raw.stamp_ns, rates, strict=True)}
     assert np.all(np.ptp(raw.angular_velocity_rad_s, axis=0) > 1.0), "every axis turns"
     axes = [axis_frequencies_topic(a) for a in "xyz"]
-    xyz = ["-p", "simulator_node:=/cberb_player", "-p", "sensitive_axis:=xyz"]
-    drawn = ["-p", "seed:=11", "-p", "device_spread:=0.002"]
-    # The second starts without the unit's draw (read-only, so it cannot follow it).
-    elsewhere = ["-r", "__node:=unmatched", "-r", "rate_estimate:=/unmatched/rate_estimate"]
+    # The first as replay.launch.py starts it: on /clock, with the bag's read-only settings.
+    launched = {
+        "use_sim_time": True,
+        "simulator_node": "/cberb_player",
+        **estimator_parameters_of_bag(custom),
+    }
+    assert launched["seed"] == 11 and launched["device_spread"] == 0.002
+    # The second with only the axis: without the unit's draw, which it cannot follow.
+    unmatched_args = [
+        *("--ros-args", "-p", "simulator_node:=/cberb_player", "-p", "sensitive_axis:=xyz"),
+        *("-r", "__node:=unmatched", "-r", "rate_estimate:=/unmatched/rate_estimate"),
+    ]
     estimators = [
-        Proc([_script("rate_estimator"), "--ros-args", *xyz, *args], domain, tmp_path / log)
-        for args, log in ((drawn, "est.log"), (elsewhere, "unmatched.log"))
+        Proc([_script("rate_estimator"), *ros_args(launched)], domain, tmp_path / "est.log"),
+        Proc([_script("rate_estimator"), *unmatched_args], domain, tmp_path / "unmatched.log"),
     ]
     probe = Probe(domain, "bag_play_xyz_probe")
     exact: list[int] = []

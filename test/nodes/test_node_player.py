@@ -102,18 +102,19 @@ def test_estimator_reports_the_read_only_settings_it_differs_in(
     assert seen[names[1]]["synced_with_simulator"] == "true"
 
 
-def test_the_fix_in_the_error_is_a_valid_ros_argument() -> None:
-    """A float keeps its point (``-p x:=1e-05`` would be read as a string), an integer stays one;
-    rclpy's own parser of ``-p`` values reads each back as the same number."""
+def test_argument_text_is_read_back_by_rclpy_as_the_same_value() -> None:
+    """A float keeps its point (``-p x:=1e-05`` would be read as a string), an integer stays
+    one; rclpy's own parser of ``-p`` values reads each back as the value."""
     from rcl_interfaces.msg import ParameterType
-    from rclpy.parameter import get_parameter_value
+    from rclpy.parameter import get_parameter_value, parameter_value_to_python
 
-    from cberb_ros.nodes._rate_estimator_node import _ros_value
+    from cberb_ros.nodes._parameters import argument_text
 
     assert get_parameter_value("1e-05").type == ParameterType.PARAMETER_STRING
-    for value in (1e-05, 2.5e-7, 150e9, 0.002):
-        parsed = get_parameter_value(_ros_value(value))
-        assert parsed.type == ParameterType.PARAMETER_DOUBLE, _ros_value(value)
-        assert parsed.double_value == value
-    parsed = get_parameter_value(_ros_value(11))
-    assert parsed.type == ParameterType.PARAMETER_INTEGER and parsed.integer_value == 11
+    for value in (1e-05, 2.5e-7, 150e9, 0.002, -3.0, 11, True, "xyz"):
+        parsed = get_parameter_value(argument_text(value))
+        got = parameter_value_to_python(parsed)
+        assert got == value and type(got) is type(value), (value, argument_text(value))
+    array = get_parameter_value(argument_text((1e-05, 0.0, -2.0)))
+    assert array.type == ParameterType.PARAMETER_DOUBLE_ARRAY
+    assert list(array.double_array_value) == [1e-05, 0.0, -2.0]
