@@ -104,6 +104,14 @@ def summarise(results: list[dict[str, Any]]) -> dict[str, Any]:
         if f"{node}@{r}" not in by or f"{base}@{r}" not in by:
             continue
         ratio = cpu(node) / cpu(base)
+        # The same ratio within each round (the two cases a minute apart at most): the load
+        # drifts between rounds, so these show the scatter the medians smooth.
+        rounds = {r["round"]: r["cpu_percent"] for r in by[f"{base}@{r}"] if "round" in r}
+        per_round = [
+            round(n["cpu_percent"] / rounds[n["round"]], 3)
+            for n in by[f"{node}@{r}"]
+            if n.get("round") in rounds
+        ]
         out[key] = {
             "node": node,
             "baseline": base,
@@ -112,6 +120,7 @@ def summarise(results: list[dict[str, Any]]) -> dict[str, Any]:
             "node_rate_hz": rate(node),
             "baseline_rate_hz": rate(base),
             "cpu_ratio": ratio,
+            "cpu_ratio_per_round": per_round,
             "target": target,
             "pass": None if target is None else bool(ratio <= target),
         }
@@ -143,6 +152,7 @@ def main(argv: list[str] | None = None) -> int:
             for i, case in enumerate(build_cases(args.executor)):
                 domain = domains[(round_ * 10 + i) % len(domains)]
                 res = run_logged(case, children, args, domain, tmp, t_start)
+                res["round"] = round_
                 results.append(res)
     summary = summarise(results)
     print(f"\ngyro_sim at {RATE_HZ:g} Hz, a new rate every sample (CPU % of one core, medians)")
@@ -153,9 +163,11 @@ def main(argv: list[str] | None = None) -> int:
     for key, v in summary.items():
         target = "-" if v["target"] is None else f"{v['target']:.2f}"
         verdict = {None: "-", True: "ok", False: "MISS"}[v["pass"]]
+        rounds = " ".join(f"{x:.2f}" for x in v["cpu_ratio_per_round"])
         print(
             f"{key:10s} {v['node']:>18s} {v['baseline']:>17s} {v['node_cpu_percent']:7.1f} "
-            f"{v['baseline_cpu_percent']:7.1f} {v['cpu_ratio']:6.2f} {target:>6s}  {verdict}"
+            f"{v['baseline_cpu_percent']:7.1f} {v['cpu_ratio']:6.2f} {target:>6s}  {verdict:5s}"
+            f"  rounds: {rounds}"
         )
     if args.json:
         with open(args.json, "w") as f:
