@@ -653,7 +653,7 @@ def tick_costs(n: int = 20000) -> dict[str, float]:
         invert_rate_scalar,
         invert_rate_unchecked,
     )
-    from cberb_ros.nodes._common import SENSOR_QOS, ImuTemplate, stamp_from_ns
+    from cberb_ros.nodes._common import SENSOR_QOS, ImuTemplate, imu_record, stamp_from_ns
     from cberb_ros.sensor.measurement import FmGyroSimulator
     from cberb_ros.sensor.noise import NoiseSettings
     from cberb_ros.sensor.operating import build_operating_point
@@ -670,6 +670,15 @@ def tick_costs(n: int = 20000) -> dict[str, float]:
     rate_np = float(invert_rate_unchecked(op, np.array([lo]), np.array([hi]), wh)[0][0])
     rate_sc, _ = invert_rate_scalar(op, lo, hi, wh)
     rates = [3.0 + 1e-3 * (i % 7) for i in range(n)]
+
+    def cold_call(fn: Any, reps: int = 1000) -> float:
+        times = []
+        for _ in range(reps):
+            time.sleep(0.001)
+            t0 = time.perf_counter_ns()
+            fn()
+            times.append(time.perf_counter_ns() - t0)
+        return float(np.median(times)) / 1e3
 
     def per_call(fn: Any, reps: int = n) -> float:
         t0 = time.perf_counter()
@@ -758,9 +767,34 @@ def tick_costs(n: int = 20000) -> dict[str, float]:
         m = imu.fill(st, 1.0, 1e-6)
         out["publish Imu (no subscriber)"] = per_call(lambda: pi.publish(m))
         out["publish Vector3Stamped (no subscriber)"] = per_call(lambda: pf.publish(f))
+        record = imu_record("imu_link", "x")
+        out["fill and publish a serialised Imu record (no subscriber)"] = per_call(
+            lambda: pi.publish(record.fill(1_700_000_000_123, 1.0, 1e-6))
+        )
         clock = node.get_clock()
         out["get_clock().now().nanoseconds"] = per_call(lambda: clock.now().nanoseconds)
         out["time.time_ns()"] = per_call(time.time_ns)
+        # The same pieces once per 1 ms, as the node runs them: after a sleep, code and data
+        # are cold (medians of 1000 calls, each after time.sleep(0.001)).
+        sub = node.create_subscription(Imu, "tick_costs_truth", lambda _m: None, 1, raw=True)
+
+        def take() -> None:
+            with sub.handle:
+                sub.handle.take_message(sub.msg_type, True)
+
+        it_cold = iter(3.0 + 1e-3 * i for i in range(10**6))
+        cold_pieces: dict[str, Any] = {
+            "sim.step noise on, new rate each call": lambda: sim.step(next(it_cold)),
+            "get_clock().now().nanoseconds": lambda: clock.now().nanoseconds,
+            "time.time_ns()": time.time_ns,
+            "take_message of an empty subscription": take,
+            "publish Imu (no subscriber)": lambda: pi.publish(m),
+            "fill and publish a serialised Imu record (no subscriber)": lambda: pi.publish(
+                record.fill(1_700_000_000_123, 1.0, 1e-6)
+            ),
+        }
+        for name, fn in cold_pieces.items():
+            out[f"{name}, after a 1 ms sleep (median)"] = cold_call(fn)
         node.destroy_node()
     finally:
         rclpy.try_shutdown()
