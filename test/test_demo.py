@@ -46,7 +46,9 @@ def test_demo_runs_live_nodes_records_and_compares(tmp_path: Path) -> None:
         assert topic in topics and len(topics[topic].payloads) >= 100, topic
     assert "/diagnostics" in topics
     # The offline inversion is the online estimator's code path: identical results.
-    assert live["offline_vs_online"]["/rate_estimate"]["identical"] is True
+    agree = live["offline_vs_online"]["/rate_estimate"]
+    assert agree["identical"] is True, live["offline_vs_online"]
+    assert agree["matched"] >= agree["messages"] - 5, agree  # the recorder joined at once
     # A 2 rad/s sine, mode matched, noise on: errors are small against the command.
     errors = live["errors"]["online"]
     assert errors["rms_rad_s"] < 0.1

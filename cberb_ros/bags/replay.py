@@ -242,6 +242,7 @@ def command_decoder(axis: int) -> Any:
 class _Agreement:
     messages: int = 0
     matched: int = 0
+    before_record: int = 0
     equal: bool = True
     max_diff: float | None = None
 
@@ -250,7 +251,8 @@ class _Agreement:
             "messages": self.messages,
             "matched": self.matched,
             "unmatched": self.messages - self.matched,
-            "identical": bool(self.equal and self.matched == self.messages),
+            "before_record": self.before_record,
+            "identical": bool(self.equal and self.matched == self.messages - self.before_record),
             "max_abs_diff_rad_s": self.max_diff,
         }
 
@@ -361,6 +363,12 @@ class _Replay:
         agree = self.agree[topic]
         agree.messages += int(o["stamp"].size)
         agree.matched += int(ia_ok.sum())
+        # Estimates stamped before the first recorded frequency pair: the recorder joined
+        # after their input went by, so the bag cannot reproduce them.
+        first = self.first_stamp
+        agree.before_record += (
+            int(o["stamp"].size) if first is None else int(np.count_nonzero(o["stamp"] < first))
+        )
         agree.equal = agree.equal and bool(np.array_equal(a, b))
         if a.size:
             diff = float(np.abs(a - b).max())

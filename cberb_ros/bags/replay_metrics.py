@@ -165,11 +165,18 @@ def replay_metrics(
         ia_ok = valid[ia]
         a, b = offline.rate_rad_s[ia[ia_ok]], series.rate_rad_s[ib[ia_ok]]
         diff = np.abs(a - b)
+        # Estimates stamped before the first recorded pair: their input is not in the bag.
+        before = (
+            int(np.count_nonzero(series.stamp_ns < offline.stamp_ns[0]))
+            if offline.stamp_ns.size
+            else int(series.stamp_ns.size)
+        )
         agreement[topic] = {
             "messages": int(series.stamp_ns.size),
             "matched": int(ia_ok.sum()),
             "unmatched": int(series.stamp_ns.size - ia_ok.sum()),
-            "identical": bool(a.size == series.stamp_ns.size and np.array_equal(a, b)),
+            "before_record": before,
+            "identical": bool(a.size == series.stamp_ns.size - before and np.array_equal(a, b)),
             "max_abs_diff_rad_s": float(diff.max()) if diff.size else None,
         }
     out["offline_vs_online"] = agreement

@@ -190,3 +190,34 @@ def test_streamed_replay_equals_the_array_functions(bags: dict[str, Path]) -> No
     np.testing.assert_allclose(r.metrics["allan"]["tau_s"], taus, rtol=0)
     online = r.online["/rate_estimate"]
     assert np.array_equal(online.rate_rad_s, r.offline.rate_rad_s)
+
+
+@pytest.mark.parametrize("block_samples", [None, 300])
+def test_estimates_before_the_first_recorded_pair_do_not_break_identity(
+    bags: dict[str, Path], tmp_path: Path, block_samples: int | None
+) -> None:
+    """A recorder that joins a running system may get an estimate whose frequency pair went
+    by before its own subscription matched: such estimates are counted (``before_record``)
+    and left out of ``identical``; a pair lost inside the record still breaks it."""
+    reader = BagReader(bags["sine"])
+    raw = reader.read_messages(["/modal_frequencies", "/rate_estimate", "/imu/data_raw"])
+    n = 2000
+
+    def write(path: Path, skip: set[int]) -> Path:
+        with BagWriter(path, chunk_size_bytes=16 * 1024) as bag:
+            for key, value in reader.read_custom_data().items():
+                bag.set_custom_data(key, value)
+            for topic, r in raw.items():
+                bag.add_topic(topic, r.msgtype)
+                keep = [k for k in range(n) if not (topic == "/modal_frequencies" and k in skip)]
+                bag.write_many(topic, r.log_time_ns[keep], [r.payloads[k] for k in keep])
+        return path
+
+    late = replay_bag(write(tmp_path / "late", {0, 1, 2}), block_samples=block_samples)
+    for topic, agree in late.as_dict()["offline_vs_online"].items():
+        assert agree["before_record"] == 3, topic
+        assert agree["unmatched"] == 3 and agree["identical"] is True, (topic, agree)
+    gap = replay_bag(write(tmp_path / "gap", {0, 1, 2, 1000}), block_samples=block_samples)
+    for topic, agree in gap.as_dict()["offline_vs_online"].items():
+        assert agree["before_record"] == 3 and agree["unmatched"] == 4, (topic, agree)
+        assert agree["identical"] is False, topic
