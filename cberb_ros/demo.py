@@ -2,9 +2,9 @@
 
 1. The reproduction table against the paper and the paper's figures.
 2. The live gyroscope: gyro_sim and rate_estimator in one process (one executor), driven by
-   a commander node publishing a sine on ``spin_rate_cmd``, recorded by ``cberb record``'s
-   recorder into an MCAP bag; then the bag is replayed offline and commanded, simulated and
-   estimated rates are compared.
+   a commander node publishing a sine on ``spin_rate_cmd``, recorded by ``cberb record`` (a
+   second process) into an MCAP bag; then the bag is replayed offline and commanded,
+   simulated and estimated rates are compared.
 3. The robot-stack consumer (``cberb ahrs``, short form): a truth node's trajectory feeds the
    three-axis gyro_sim and a gz-sensors Gaussian IMU of the same white noise; the Fusion
    AHRS consumes each and its heading and tilt errors are set side by side.
@@ -13,9 +13,10 @@
 from __future__ import annotations
 
 import argparse
-import io
+import json
 import math
 import shutil
+import subprocess
 import sys
 import threading
 import time
@@ -46,8 +47,27 @@ def _print_table(rows: list[dict[str, str]]) -> None:
         print("  ".join(str(r[k]).ljust(w) for k, w in zip(keys, widths, strict=True)))
 
 
+def _record_in_child(bag: Path, duration_s: float, quiet: bool) -> dict[str, Any]:
+    """``cberb record`` of the demo's topics, in its own process; its summary.
+
+    A recorder in the nodes' own process shares their interpreter lock: under load the nodes'
+    thread holds it while their reliable publishers wait on the slow reader, and the
+    recording lost whole stretches of every topic.
+    """
+    cmd = [sys.executable, "-m", "cberb_ros.cli", "record", str(bag)]
+    cmd += ["--duration", repr(float(duration_s)), "--json", *(["--quiet"] if quiet else [])]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=duration_s + 120.0)
+    if not quiet and proc.stderr:
+        sys.stderr.write(proc.stderr)
+    if proc.returncode != 0:
+        last = (proc.stderr.strip().splitlines() or ["no message"])[-1]
+        raise DemoError(f"cberb record exited {proc.returncode}: {last}")
+    summary: dict[str, Any] = json.loads(proc.stdout)
+    return summary
+
+
 def _live(out: Path, duration_s: float, quiet: bool) -> dict[str, Any]:
-    """Run the nodes in one process, record them, replay the bag; return the comparison."""
+    """Run the nodes, record them with ``cberb record``, replay the bag; the comparison."""
     try:
         import rclpy
         from geometry_msgs.msg import Vector3Stamped
@@ -58,7 +78,6 @@ def _live(out: Path, duration_s: float, quiet: bool) -> dict[str, Any]:
 
         from .nodes._gyro_sim_node import GyroSimNode
         from .nodes._rate_estimator_node import RateEstimatorNode
-        from .nodes.recorder import record
     except ImportError as exc:
         raise DemoError(f"the live demo needs rclpy ({exc}); run `make setup` first") from None
     from .bags.replay import plot_replay, replay_bag
@@ -102,12 +121,7 @@ def _live(out: Path, duration_s: float, quiet: bool) -> dict[str, Any]:
     spinner = threading.Thread(target=spin, name="demo-nodes", daemon=True)
     spinner.start()
     try:
-        summary = record(
-            bag,
-            duration_s=duration_s,
-            command="cberb demo",
-            stream=io.StringIO() if quiet else sys.stderr,
-        )
+        summary = _record_in_child(bag, duration_s, quiet)
     finally:
         stop.set()
         spinner.join(timeout=5.0)
