@@ -24,11 +24,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import ROSClock
-from rclpy.event_handler import (
-    QoSSubscriptionMatchedInfo,
-    SubscriptionEventCallbacks,
-    UnsupportedEventTypeError,
-)
 from rclpy.parameter import Parameter
 from rclpy.subscription import Subscription
 from sensor_msgs.msg import Imu, Temperature
@@ -160,20 +155,10 @@ class GyroSimNode(ConfiguredNode):
         }
         msg_type, handler = handlers[self._input]
         qos = COMMAND_QOS if self._input == "command" else TRUTH_QOS
-        # Whether any publisher is matched (the subscription's matched event): with none, a
-        # tick skips the take. None: the middleware has no such event, every tick takes.
-        self._input_matched: bool | None = False
-        self._drain = False
-        try:
-            events = SubscriptionEventCallbacks(matched=self._on_input_matched)
-            self._sub = self.create_subscription(
-                msg_type, self._input_topic, handler, qos, raw=True, event_callbacks=events
-            )
-        except UnsupportedEventTypeError:  # pragma: no cover - middleware without the event
-            self._input_matched = None
-            self._sub = self.create_subscription(
-                msg_type, self._input_topic, handler, qos, raw=True
-            )
+        # Every tick takes, publisher or not: gating the take on the subscription's matched
+        # event would leave the input unread until the executor gets to that event, and a
+        # truth that starts moving at the match (truth_imu's start_subscribers) was missed.
+        self._sub = self.create_subscription(msg_type, self._input_topic, handler, qos, raw=True)
         self._input_handler = handler
         self._polled: Subscription | None = self._sub
         self._now_ns = 0  # the node clock at the tick taking the input
@@ -272,17 +257,8 @@ class GyroSimNode(ConfiguredNode):
         return self.get_clock().now().nanoseconds
 
     # Input ---------------------------------------------------------------------------------
-    def _on_input_matched(self, info: QoSSubscriptionMatchedInfo) -> None:
-        if info.current_count == 0:
-            self._drain = True  # the last publisher left: its last message may still wait
-        self._input_matched = info.current_count > 0
-
     def _take_input(self) -> None:
         """Take the rate input's latest message, if one came since the last tick."""
-        if self._input_matched is False:
-            if not self._drain:
-                return
-            self._drain = False
         sub = self._sub
         with sub.handle:
             taken = sub.handle.take_message(sub.msg_type, True)

@@ -769,17 +769,15 @@ def test_side_topics_follow_their_subscribers_and_the_input_is_taken_per_tick(ro
     assert ros.spin_until(lambda: len(imu) > n + 20)  # imu/data_raw goes on regardless
 
 
-def test_input_skipped_without_publishers_and_a_last_message_still_taken(ros: Ros) -> None:
-    """With no publisher matched a tick takes nothing; a publisher that sends one command and
-    leaves at once (``ros2 topic pub --once``) still has it applied."""
-    sim = ros.gyro_sim(noise=False)
+def test_a_command_from_a_publisher_that_leaves_at_once_is_applied(ros: Ros) -> None:
+    """One command from a publisher that leaves right after it (``ros2 topic pub --once``):
+    the next tick takes it from the subscription's queue."""
+    ros.gyro_sim(noise=False)
     imu = ros.collect(Imu, "imu/data_raw")
     ros.command(x=0.75)
     assert ros.spin_until(lambda: _settled(imu, 0.75, 0.01))
-    assert sim._input_matched is True
     ros.keep_publishing(ros._cmd_pub, None)
     ros.probe.destroy_publisher(ros._cmd_pub)
-    assert ros.spin_until(lambda: sim._input_matched is False, 10.0)
     once = ros.probe.create_publisher(Vector3Stamped, "spin_rate_cmd", 10)
     assert ros.spin_until(lambda: once.get_subscription_count() > 0, 10.0)
     msg = Vector3Stamped()
@@ -787,4 +785,3 @@ def test_input_skipped_without_publishers_and_a_last_message_still_taken(ros: Ro
     once.publish(msg)
     ros.probe.destroy_publisher(once)
     assert ros.spin_until(lambda: _settled(imu, -1.25, 0.01), 10.0)
-    assert sim._input_matched is False
