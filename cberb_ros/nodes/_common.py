@@ -185,13 +185,8 @@ class SideTopic:
 
     @property
     def heard(self) -> bool:
-        """Something subscribes: build and publish the sample (else skip both)."""
+        """Something subscribes: build and publish the sample with ``pub`` (else skip both)."""
         return self._heard or (self._ask and self.pub.get_subscription_count() > 0)
-
-    def publish(self, msg: Any) -> None:
-        """Publish ``msg`` (a message or its serialised bytes) if something subscribes."""
-        if self.heard:
-            self.pub.publish(msg)
 
 
 def imu_record(frame_id: str, axis: str) -> StampedRecord:

@@ -17,7 +17,6 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Iterator, Mapping
-from math import isfinite
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -47,7 +46,7 @@ from ..sensor.measurement import FmGyroSimulator, Sample
 from ..sensor.profiles import RateProfile
 from ..sensor.settings import GYRO_SIM, PROFILE_NAMES
 from ..sensor.three_axis import ThreeAxisGyro, ThreeAxisSample
-from ..sensor.truth import Vector3, applied_vector, rates_on_axes
+from ..sensor.truth import Vector3, applied_vector, finite, rates_on_axes
 from ._common import (
     COMMAND_QOS,
     INPUT_QOS,
@@ -160,7 +159,6 @@ class GyroSimNode(ConfiguredNode):
         # truth that starts moving at the match (truth_imu's start_subscribers) was missed.
         self._sub = self.create_subscription(msg_type, self._input_topic, handler, qos, raw=True)
         self._input_handler = handler
-        self._polled: Subscription | None = self._sub
         self._now_ns = 0  # the node clock at the tick taking the input
         self._system_time = True
         self._on_clock_source([])
@@ -178,7 +176,7 @@ class GyroSimNode(ConfiguredNode):
     @property
     def subscriptions(self) -> Iterator[Subscription]:
         """The subscriptions an executor services: all but the rate input, polled per tick."""
-        polled = getattr(self, "_polled", None)
+        polled = getattr(self, "_sub", None)  # (not yet set while Node.__init__ runs)
         return (s for s in super().subscriptions if s is not polled)
 
     def _records(self, frame_id: str) -> None:
@@ -324,11 +322,7 @@ class GyroSimNode(ConfiguredNode):
 
     def _take_truth(self, rate_xyz: Vector3, accel: Vector3 | None, frame: str) -> None:
         """Hold a truth message's rate (and acceleration) until the next; drop a non-finite one."""
-        wx, wy, wz = rate_xyz
-        ok = isfinite(wx) and isfinite(wy) and isfinite(wz)
-        if ok and accel is not None:
-            ok = isfinite(accel[0]) and isfinite(accel[1]) and isfinite(accel[2])
-        if not ok:
+        if not finite(rate_xyz, accel):
             self._count_dropped()
             self.get_logger().warning(
                 f"dropped {self._input_topic} with angular velocity {rate_xyz!r}"
@@ -341,7 +335,7 @@ class GyroSimNode(ConfiguredNode):
         self.truth_acceleration_m_s2 = accel
         # The component on the sensitive axis drives the one-axis model.
         self._command = float(rate_xyz[self._axis_index])
-        self._command_xyz = (float(wx), float(wy), float(wz))
+        self._command_xyz = (float(rate_xyz[0]), float(rate_xyz[1]), float(rate_xyz[2]))
         self._have_command = True
         # Taken at a tick: that tick's clock (an executor's callback reads the clock).
         self._truth_ns = self._now_ns if self._now_ns else self._clock_ns()
