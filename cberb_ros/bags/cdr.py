@@ -197,16 +197,26 @@ _UINT32 = {e: struct.Struct(f"{e}I") for e in _ENDIAN.values()}
 _IMU_MOTION_AT = 8 * (4 + 9)  # angular velocity after orientation and its covariance
 
 
+def _encapsulation(payload: bytes, what: str) -> str:
+    """The byte order (struct prefix) of a CDR payload at least a header's stamp long.
+
+    Raises:
+        BagError: Not a CDR ``what`` (its encapsulation or length).
+    """
+    endian = _ENDIAN.get(bytes(payload[:2]))
+    if endian is None or len(payload) < 16:
+        msg = f"not a CDR {what} ({len(payload)} bytes, header {payload[:4]!r})"
+        raise BagError(msg)
+    return endian
+
+
 def _after_header(payload: bytes, what: str, n_f64: int) -> tuple[str, int, str]:
     """Byte order, offset of the float64 block and frame_id of a Header-first payload.
 
     Raises:
         BagError: Not a CDR ``what`` (its encapsulation or frame_id length).
     """
-    endian = _ENDIAN.get(bytes(payload[:2]))
-    if endian is None or len(payload) < 16:
-        msg = f"not a CDR {what} ({len(payload)} bytes, header {payload[:4]!r})"
-        raise BagError(msg)
+    endian = _encapsulation(payload, what)
     (length,) = _UINT32[endian].unpack_from(payload, 12)
     start = 4 + ((12 + length + 7) & ~7)
     if length == 0 or len(payload) < start + 8 * n_f64:
@@ -266,16 +276,14 @@ def odometry_twist_angular(payload: bytes) -> tuple[str, tuple[float, float, flo
         BagError: Not a CDR-encoded Odometry (its encapsulation, length or frame ids).
     """
     what = "nav_msgs/msg/Odometry"
-    endian = _ENDIAN.get(bytes(payload[:2]))
-    if endian is None or len(payload) < 16:
-        msg = f"not a CDR {what} ({len(payload)} bytes, header {payload[:4]!r})"
-        raise BagError(msg)
-    (length,) = struct.unpack_from(f"{endian}I", payload, 12)
+    endian = _encapsulation(payload, what)
+    uint32 = _UINT32[endian]
+    (length,) = uint32.unpack_from(payload, 12)
     child_at = 4 + ((12 + length + 3) & ~3)  # the child_frame_id's length, 4-aligned
     if length == 0 or len(payload) < child_at + 4:
         msg = f"not a CDR {what} ({len(payload)} bytes, frame_id length {length})"
         raise BagError(msg)
-    (child_len,) = struct.unpack_from(f"{endian}I", payload, child_at)
+    (child_len,) = uint32.unpack_from(payload, child_at)
     start = 4 + ((child_at - 4 + 4 + child_len + 7) & ~7)
     if child_len == 0 or len(payload) != start + 8 * _ODOMETRY_F64:
         msg = f"not a CDR {what} ({len(payload)} bytes, child_frame_id length {child_len})"
