@@ -262,7 +262,9 @@ def _print_human(result: dict[str, Any]) -> None:
             print("  ".join(str(r[k]).ljust(w) for k, w in zip(keys, widths, strict=True)))
         return
     for key, value in result.items():
-        if isinstance(value, float):
+        if isinstance(value, float) and (key.startswith("vdc_") or key.endswith("_v")):
+            value = repr(value)  # a voltage in full: typed back, it is the same float
+        elif isinstance(value, float):
             value = f"{value:.10g}"
         elif isinstance(value, list) and value and isinstance(value[0], float):
             value = " ".join(f"{v:.10g}" for v in value)

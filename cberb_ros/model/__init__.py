@@ -32,6 +32,7 @@ from .inversion import (
     match_sense_voltage,
     mode_matched_point,
     rate_noise_gain_rad_s_per_hz,
+    rate_tolerance_rad_s,
 )
 from .modes import MAX_MODES, Direction, ModeSet, exact_modes, natural_frequencies_hz
 from .parameters import PARAMETER_UNITS, DeviceParameters, check_finite, parse_overrides
@@ -74,6 +75,7 @@ __all__ = [
     "pull_in_voltage",
     "rate_error_rad_s",
     "rate_noise_gain_rad_s_per_hz",
+    "rate_tolerance_rad_s",
     "split_slope_hz_per_rad_s",
     "stable_mask",
     "static_deflection",

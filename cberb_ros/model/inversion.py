@@ -17,6 +17,7 @@ from scipy.optimize import brentq
 from .errors import InversionError, ParameterError, PullInError
 from .gyroscopic import coupled_frequencies, instability_region
 from .modes import Direction
+from .numerics import PAIR_ULPS, coefficient_resolution
 from .parameters import DeviceParameters, check_finite
 from .reduced import OperatingPoint
 
@@ -25,6 +26,7 @@ __all__ = [
     "invert_rate_unchecked",
     "invert_rate_scalar",
     "rate_noise_gain_rad_s_per_hz",
+    "rate_tolerance_rad_s",
     "match_drive_voltage",
     "match_sense_voltage",
     "mode_matched_point",
@@ -67,8 +69,11 @@ def invert_rate_unchecked(
     """Vectorised inversion without raising: (rate_rad_s, valid).
 
     ``valid`` is False where no rate produces the pair (split below the zero-rate split by
-    more than the round-off of the pair itself, a sum that disagrees with the sum relation
-    by more than ``sum_tolerance``, non-finite input); the rate there is 0.
+    more than the round-off bands of ``model.numerics``, a sum that disagrees with the sum
+    relation by more than ``sum_tolerance``, non-finite input); the rate there is 0. A pair
+    within the pair's own round-off (8 ulp of upper_hz) of the zero-rate split reads 0; one
+    below it by up to that plus the coefficients' round-off (256 eps of m_p k_q + m_q k_p)
+    reads 0 too: it is a pair at rest from a machine whose last bits differ.
     """
     c = op.coefficients
     t = op.time_ref_s
@@ -81,24 +86,25 @@ def invert_rate_unchecked(
         sum_meas = (k * lo) ** 2 + (k * hi) ** 2
         c4dx = c.c4 * dx
         a0 = abs(c.delta0)
-        cc = (a0 - c4dx) * (a0 + c4dx)  # d0 - C4^2 dx^2, factored
+        gap = a0 - c4dx  # > 0: the split is below the zero-rate split
+        cc = gap * (a0 + c4dx)  # d0 - C4^2 dx^2, factored
         b = c.d1
         disc = b * b - 4 * c.d2 * cc
         u = -2 * cc / (b + np.sqrt(disc))
+        rest_band = c.c4 * ((PAIR_ULPS * k * np.spacing(np.abs(hi))) * (k * (hi + lo)))
+        at_rest = np.abs(gap) <= rest_band
+        u = np.where(at_rest, 0.0, u)
         # Consistency with the sum relation x1 + x2 = C2(u) / C4.
         sum_model = (c.c20 + c.c21 * u) / c.c4
         rel = np.abs(sum_meas - sum_model) / sum_model
-        # A pair rounded to float64 Hz may sit a few ulp below the zero-rate split (the
-        # model's own pair at rest does, half the time): accept 4 ulp of upper_hz, u -> 0.
-        ddx = (4 * k * np.spacing(np.abs(hi))) * (k * (hi + lo))
-        within_round_off = (a0 - c4dx) <= c.c4 * ddx
     valid = (
         np.isfinite(lo)
         & np.isfinite(hi)
         & (lo > 0)
         & (hi >= lo)
         & (disc >= 0)
-        & ((u >= -1e-30) | within_round_off)
+        & (gap <= rest_band + c.detuning_resolution)
+        & ((u >= 0) | (gap > 0))
         & (rel <= sum_tolerance)
     )
     rate = np.sqrt(np.where(valid, np.maximum(u, 0.0), 0.0)) / t
@@ -134,7 +140,8 @@ def invert_rate_scalar(
     sum_meas = klo * klo + khi * khi
     c4dx = c.c4 * dx
     a0 = abs(c.delta0)
-    cc = (a0 - c4dx) * (a0 + c4dx)
+    gap = a0 - c4dx
+    cc = gap * (a0 + c4dx)
     b = c.d1
     disc = b * b - 4 * c.d2 * cc
     if not disc >= 0:
@@ -143,11 +150,14 @@ def invert_rate_scalar(
     if denom == 0:
         return 0.0, False
     u = -2 * cc / denom
+    rest_band = c.c4 * ((PAIR_ULPS * k * math.ulp(abs(hi))) * (k * (hi + lo)))
+    if abs(gap) <= rest_band:
+        u = 0.0
     sum_model = (c.c20 + c.c21 * u) / c.c4
     rel = abs(sum_meas - sum_model) / sum_model
-    ddx = (4 * k * math.ulp(abs(hi))) * (k * (hi + lo))
-    within_round_off = (a0 - c4dx) <= c.c4 * ddx
-    if not ((u >= -1e-30 or within_round_off) and rel <= sum_tolerance):
+    if not (
+        gap <= rest_band + c.detuning_resolution and (u >= 0 or gap > 0) and rel <= sum_tolerance
+    ):
         return 0.0, False
     rate = math.sqrt(max(u, 0.0)) / t
     w = float(whirl)
@@ -205,6 +215,32 @@ def rate_noise_gain_rad_s_per_hz(op: OperatingPoint, omega_rad_s: ArrayLike) -> 
         return np.asarray(np.where(slope > 0, 1.0 / slope, np.inf))
 
 
+def rate_tolerance_rad_s(
+    op: OperatingPoint,
+    lower_hz: ArrayLike,
+    upper_hz: ArrayLike,
+    whirl: ArrayLike = 1,
+    *,
+    rtol: float,
+) -> NDArray[np.float64]:
+    """How far the estimate of each pair moves when its frequencies move by ``rtol`` relative.
+
+    The largest |change| of ``invert_rate_unchecked`` over the pair widened and narrowed by
+    rtol upper_hz on each side: the noise gain at the pair's rate, and, near zero rate of a
+    mismatched device (where the estimate goes as the square root of the split), the whole
+    estimate. Tests compare results across machines with it (docs/testing.md).
+    """
+    lo = np.asarray(lower_hz, dtype=float)
+    hi = np.asarray(upper_hz, dtype=float)
+    d = check_finite("rtol", rtol, positive=True) * np.abs(hi)
+    r0, _ = invert_rate_unchecked(op, lo, hi, whirl)
+    wide, _ = invert_rate_unchecked(op, lo - d, hi + d, whirl)
+    narrow, ok = invert_rate_unchecked(op, lo + d, np.maximum(hi - d, lo + d), whirl)
+    return np.asarray(
+        np.maximum(np.abs(wide - r0), np.where(ok, np.abs(narrow - r0), np.abs(wide) + np.abs(r0)))
+    )
+
+
 def _first_uncoupled_hz(op: OperatingPoint, direction: Direction) -> float:
     return float(op.uncoupled_frequencies_hz(direction)[0])
 
@@ -228,17 +264,38 @@ def _match(
         return _first_uncoupled_hz(base.with_bias(**{kw_tuned: v}), tuned) - target
 
     g0 = gap(0.0)
-    if abs(g0) == 0.0:
+    # Within the frequencies' round-off (model.numerics) of a match at zero bias, the match
+    # is zero bias: the decision does not hang on the last bit of either frequency.
+    if g0 >= -coefficient_resolution(target) and g0 <= 0.0:
         return 0.0
     if g0 < 0:
+        unbiased = target + g0
+        fixed_model = base.sense if fixed is Direction.SENSE else base.drive
+        needed = _bias_for_frequency(base, fixed, kw_fixed, unbiased, fixed_model.pull_in_v)
         raise ParameterError(
-            f"{kw_fixed}={fixed_v:g} V leaves the {fixed.value} frequency at {target:.6g} Hz, "
-            f"above the unbiased {tuned.value} frequency {target + g0:.6g} Hz; bias can only "
-            f"lower a frequency, so no {kw_tuned} matches it; allowed: a {kw_fixed} that lowers "
-            f"the {fixed.value} frequency below {target + g0:.6g} Hz"
+            f"{kw_fixed}={fixed_v:.12g} V leaves the {fixed.value} frequency at {target:.9g} Hz, "
+            f"{-g0:.3g} Hz above the unbiased {tuned.value} frequency {unbiased:.9g} Hz "
+            f"(tolerance {coefficient_resolution(target):.2g} Hz); bias can only lower a "
+            f"frequency, so no {kw_tuned} matches it; allowed: {kw_fixed} >= {needed!r} V "
+            f"({needed - fixed_v:.3g} V more)"
         )
     hi = vpi * (1 - 1e-12)
     return float(brentq(gap, 0.0, hi, xtol=1e-13, rtol=1e-15, maxiter=200))
+
+
+def _bias_for_frequency(
+    base: OperatingPoint, direction: Direction, kw: str, target_hz: float, pull_in_v: float
+) -> float:
+    """Bias of one direction that lowers its first frequency to ``target_hz`` (V)."""
+
+    def gap(v: float) -> float:
+        return _first_uncoupled_hz(base.with_bias(**{kw: v}), direction) - target_hz
+
+    v0 = float(getattr(base, kw))
+    hi = pull_in_v * (1 - 1e-12)
+    if gap(hi) > 0:
+        return hi
+    return float(brentq(gap, v0, hi, xtol=1e-13, rtol=1e-15, maxiter=200))
 
 
 def match_drive_voltage(device: DeviceParameters, vdc_sense: float, n_modes: int = 1) -> float:

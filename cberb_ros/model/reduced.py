@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 
 from .errors import ParameterError
 from .modes import Direction, ModeSet, direction_properties, exact_modes, integrals
+from .numerics import coefficient_resolution
 from .parameters import DeviceParameters, check_finite
 from .statics import electrostatic_stiffness, exact_compliance, pull_in_voltage, static_deflection
 
@@ -122,6 +123,11 @@ class CharacteristicCoefficients:
     @cached_property
     def sigma1(self) -> float:
         return -(self.m_p * self.a_q + self.m_q * self.a_p)
+
+    @cached_property
+    def detuning_resolution(self) -> float:
+        """Round-off of the detuning delta0 = m_p k_q - m_q k_p (``model.numerics``)."""
+        return coefficient_resolution(self.m_p * self.k_q, self.m_q * self.k_p)
 
     @cached_property
     def d0(self) -> float:

@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import ParameterError, PullInError
+from .numerics import coefficient_resolution
 from .parameters import DeviceParameters
 
 __all__ = [
@@ -66,14 +67,16 @@ def static_deflection(
             "(the force depends on V^2, give the magnitude)"
         )
     g = device.gap
-    # Decide against the reported limit itself, not r >= 4/27: the two disagree in the last
-    # bit, which let V = V_pi through (and refused the voltage one ulp below it).
+    # Decide against the reported limit less its round-off (model.numerics): the limit's last
+    # bits differ between BLAS kernels (its compliance is a quadrature), and within 256 eps of
+    # it no equilibrium is worth computing, so those voltages are refused on every machine.
     limit = pull_in_voltage(device, compliance_m_per_n)
-    if np.any(v >= limit):
-        bad = float(v[v >= limit].flat[0])
+    below = limit - coefficient_resolution(limit)
+    if np.any(v >= below):
+        bad = float(v[v >= below].flat[0])
         raise PullInError(
-            f"{name}={bad:.6g} V is at or beyond pull-in at {limit:.6g} V; "
-            f"allowed: 0 <= {name} < {limit:.6g} V"
+            f"{name}={bad:.6g} V is at or beyond pull-in at {limit:.6g} V (within 256 eps of "
+            f"it counts as at); allowed: 0 <= {name} < {below!r} V"
         )
     r = compliance_m_per_n * device.permittivity * device.electrode_area * v**2 / (2 * g**3)
     return np.asarray(deflection_ratio(r) * g)

@@ -133,7 +133,8 @@ class FmGyroSimulator:
     flips, because the reported lower mode is then the other one. At exactly zero rate the
     modes do not whirl: the ideal sensor reports 0 (undetermined); the noisy one reports +1
     where the lower mode at rest is the sense mode (the detuning m_p k_q - m_q k_p at the
-    sample's stiffnesses >= 0) and -1 where it is the drive mode, again flipped by a swap.
+    sample's stiffnesses >= 0, or within its round-off of 0: ``model.numerics``) and -1
+    where it is the drive mode, again flipped by a swap.
     Its estimate at rest is then the signed detuning's split over the slope: linear in the
     detuning, so unbiased where the error sources detune both ways, and one steady reading
     where a load or temperature holds a detuning (a fixed +1 would read the noise's split
@@ -222,6 +223,8 @@ class FmGyroSimulator:
         self._track = 0.0
         # The detuning m_p k_q - m_q k_p of the last perturbed sample (its whirl at rest).
         self._detuning = 0.0
+        # A detuning within its round-off of zero (model.numerics) is a matched rest: +1.
+        self._detuning_band = op.coefficients.detuning_resolution
         self._stream: ErrorStream | None = None
         self._configure()
 
@@ -459,7 +462,7 @@ class FmGyroSimulator:
         else:
             perturbed = self._perturbed or shift is not None
             detuning = self._detuning if perturbed else self._op.coefficients.delta0
-            whirl = 1 if detuning >= 0.0 else -1
+            whirl = 1 if detuning >= -self._detuning_band else -1
         if lo > hi:
             lo, hi, whirl = hi, lo, -whirl
         est, valid = self._estimator.estimate_scalar_at(lo, hi, whirl, sensed)
@@ -580,7 +583,7 @@ class FmGyroSimulator:
             lo = np.where(swapped, b, a)
             hi = np.where(swapped, a, b)
             # At rest: +1 where the lower mode is the sense mode, -1 where the drive mode.
-            nz = np.where(base == 0, np.where(detuning >= 0.0, 1, -1), base)
+            nz = np.where(base == 0, np.where(detuning >= -self._detuning_band, 1, -1), base)
             whirl = np.where(swapped, -nz, nz).astype(np.int8)
         est, ok = self._estimator.estimate_at(lo, hi, whirl, sensed)
         return Measurement(

@@ -30,13 +30,15 @@ def resimulate_recording(
     *,
     max_samples: int = 2_000_000,
     block: int = 16_384,
+    rtol: float = 0.0,
 ) -> tuple[npt.NDArray[np.int64], Measurement]:
     """Re-run a live, profile-driven gyro_sim from its first sample to find a recording in it.
 
     A recording starts somewhere in the node's stream. With the node's seed and profile the
     stream is known: sample k has rate ``profile.at(k * period / 1e9)`` (the node's own
-    call). The first recorded lower frequency locates the recording (exact float equality);
-    the stamps, on the node's sample grid, give every other recorded sample's index.
+    call). The first recorded lower frequency locates the recording (the closest sample
+    within ``rtol`` relative; 0: exact float equality, which holds in the environment that
+    recorded it); the stamps, on the node's sample grid, give every other sample's index.
 
     Returns:
         The stream index of each recorded sample, and the re-simulated stream up to the last.
@@ -67,9 +69,10 @@ def resimulate_recording(
         m = sim.simulate(rates)
         parts.append(m)
         if k0 is None:
-            hit = np.flatnonzero(m.lower_hz == lower[0])
-            if hit.size:
-                k0 = done + int(hit[0])
+            miss = np.abs(m.lower_hz - lower[0])
+            best = int(np.argmin(miss))
+            if miss[best] <= rtol * abs(lower[0]):
+                k0 = done + best
         done += block
     if k0 is None or done < k0 + span:
         msg = f"the first recorded pair is not in the first {max_samples} re-simulated samples"

@@ -22,6 +22,7 @@ rclpy = pytest.importorskip("rclpy")
 from _resimulate import resimulate_recording  # noqa: E402
 from _rosutil import Proc, kill_recording_and_repair, replay_cli  # noqa: E402
 from _rosutil import script as _script  # noqa: E402
+from _tolerance import bag_rate_tolerance_rad_s  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
@@ -166,9 +167,14 @@ def _probe(domain: int) -> tuple[Any, Node, SingleThreadedExecutor]:
 
 
 def test_play_into_a_live_rate_estimator(tmp_path: Path) -> None:
-    """The mismatched bag: rate_estimator follows the player's (bag's) operating point."""
+    """The mismatched bag: rate_estimator follows the player's (bag's) operating point.
+
+    Its estimates equal the recorded ones within the bag's rate tolerance (``_tolerance``;
+    bit for bit on the machine that wrote the bag).
+    """
     domain = _domain(1)
     bag = BAGS / "step_mismatched"
+    tolerance = bag_rate_tolerance_rad_s(bag)
     recorded = decode_imu(
         BagReader(bag).read_messages(["/rate_estimate"])["/rate_estimate"].payloads
     )
@@ -189,7 +195,8 @@ def test_play_into_a_live_rate_estimator(tmp_path: Path) -> None:
 
     def on_estimate(msg: Imu) -> None:
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        if expected.get(stamp) == msg.angular_velocity.x:
+        want = expected.get(stamp)
+        if want is not None and abs(want - msg.angular_velocity.x) <= tolerance:
             exact.append(stamp)
 
     def on_clock(msg: Clock) -> None:
@@ -219,7 +226,8 @@ def test_play_into_a_live_rate_estimator(tmp_path: Path) -> None:
             ex.spin_once(timeout_sec=0.05)
             assert player.popen.poll() is None, player.lines[-5:]
         assert len(exact) >= 100, (
-            f"{len(exact)} estimates equal to the recorded ones, {len(clocks)} clocks; "
+            f"{len(exact)} estimates within {tolerance:.3g} rad/s of the recorded ones, "
+            f"{len(clocks)} clocks; "
             f"player: {player.lines[-3:]}; rate_estimator: {est.lines[-3:]}"
         )
         assert len(clocks) >= 10 and all(log_times[0] <= c <= log_times[-1] for c in clocks)

@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from _tolerance import FREQUENCY_RTOL, bag_rate_tolerance_rad_s
 
 from cberb_ros.bags.config import GyroConfig
 from cberb_ros.bags.reader import BagReader
@@ -30,17 +31,30 @@ STABLE = (
 )
 
 
-def _close(a: Any, b: Any, path: str) -> None:
+def _close(a: Any, b: Any, path: str, rate_tol: float) -> None:
+    """Equal within what holds across machines (``_tolerance``).
+
+    A rate (anything under errors, offline_vs_online or allan) within the bag's rate
+    tolerance; a frequency within FREQUENCY_RTOL of the device's frequency scale (a split
+    of 4e-12 Hz is one ulp of it); every other float to 1e-12 relative. ``identical`` is a
+    promise of the environment that recorded the bag, so it is not compared here.
+    """
     if isinstance(a, dict):
         assert set(a) == set(b), path
         for k in a:
-            _close(a[k], b[k], f"{path}.{k}")
+            if k != "identical":
+                _close(a[k], b[k], f"{path}.{k}", rate_tol)
     elif isinstance(a, list):
         assert len(a) == len(b), path
         for i, (x, y) in enumerate(zip(a, b, strict=True)):
-            _close(x, y, f"{path}[{i}]")
+            _close(x, y, f"{path}[{i}]", rate_tol)
     elif isinstance(a, float) and isinstance(b, float):
-        assert a == pytest.approx(b, rel=1e-12, abs=1e-15), path
+        if path.split(".")[0] in ("errors", "offline_vs_online", "allan"):
+            assert a == pytest.approx(b, rel=1e-12, abs=rate_tol), path
+        elif path.endswith("_hz"):
+            assert a == pytest.approx(b, rel=FREQUENCY_RTOL, abs=FREQUENCY_RTOL * 2e4), path
+        else:
+            assert a == pytest.approx(b, rel=1e-12, abs=1e-15), path
     else:
         assert a == b, path
 
@@ -49,8 +63,9 @@ def _close(a: Any, b: Any, path: str) -> None:
 def test_layout_1_bags_replay_as_they_did(name: str) -> None:
     got = replay_bag(DATA / name).as_dict()
     ref = REFERENCE[name]
+    rate_tol = bag_rate_tolerance_rad_s(DATA / name)
     for key in STABLE:
-        _close(got[key], ref[key], key)
+        _close(got[key], ref[key], key, rate_tol)
     assert got["allan"]["tau_s"] == ref["allan"]["tau_s"]
     assert got["allan"]["adev_rad_s"] == pytest.approx(ref["allan"]["adev_rad_s"], rel=1e-9)
 

@@ -1,23 +1,32 @@
 """Every sample bag in bags/: replayed, re-simulated from its own seed, read independently.
 
-For each bag: the offline inversion reproduces every recorded online estimate exactly (same
-code path), the comparison metrics stay inside the bounds stated here (and in
-bags/README.md), re-running the model with the seed and configuration stored in the bag
-gives the recorded frequencies bit for bit, and ``mcap`` with ``mcap-ros2-support``'s
-DecoderFactory reads the same messages as ``rosbags``.
+The committed bags were written on one machine and are checked on any (``_tolerance``):
+the offline inversion reproduces every recorded online estimate within the rate tolerance
+(bit for bit on the machine that wrote them), the comparison metrics stay inside the
+bounds stated here (and in bags/README.md), re-running the model with the seed and
+configuration stored in the bag gives the recorded frequencies within 1e-13 relative and
+the same whirl signs, and ``mcap`` with ``mcap-ros2-support``'s DecoderFactory reads the
+same messages as ``rosbags``. Bit for bit holds within one environment: a bag that
+``cberb simulate`` writes here replays identical and re-simulates byte for byte.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import shlex
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 from _resimulate import resimulate, resimulate_recording
+from _tolerance import FREQUENCY_RTOL, bag_rate_tolerance_rad_s
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+from numpy.testing import assert_allclose
 from rosbags.rosbag2 import Reader
 
 from cberb_ros.bags import BagReader, decode_vector3_stamped
@@ -33,6 +42,7 @@ from cberb_ros.interfaces import (
 )
 
 BAGS = Path(__file__).resolve().parents[2] / "bags"
+CBERB = shutil.which("cberb") or str(Path(sys.executable).with_name("cberb"))
 SAMPLE_BAGS = sorted(p for p in BAGS.iterdir() if (p / "metadata.yaml").exists())
 
 # Bounds on the offline estimate's error against the commanded rate (rad/s; the scale-factor
@@ -77,9 +87,10 @@ def test_replay_reproduces_the_online_estimate_and_stays_in_bounds(bag: Path) ->
     assert not result.truncated
     agree = result.metrics["offline_vs_online"]
     assert set(agree) == {"/rate_estimate", "/imu/data_raw"}
+    tolerance = bag_rate_tolerance_rad_s(bag)
     for topic, a in agree.items():
         assert a["messages"] >= 100 and a["unmatched"] == 0, topic
-        assert a["identical"] or a["max_abs_diff_rad_s"] == 0.0, (topic, a)
+        assert a["max_abs_diff_rad_s"] <= tolerance, (topic, a, tolerance)
     bounds = BOUNDS[bag.name]
     for which in ("offline", "online"):
         e = result.metrics["errors"][which]
@@ -91,7 +102,7 @@ def test_replay_reproduces_the_online_estimate_and_stays_in_bounds(bag: Path) ->
 
 
 @pytest.mark.parametrize("bag", SAMPLE_BAGS, ids=lambda p: p.name)
-def test_resimulating_with_the_recorded_seed_is_bit_for_bit(bag: Path) -> None:
+def test_resimulating_with_the_recorded_seed_gives_the_recorded_frequencies(bag: Path) -> None:
     with BagReader(bag) as reader:
         config = GyroConfig.from_custom_data(reader.read_custom_data())
         raw = reader.read_messages(
@@ -104,11 +115,39 @@ def test_resimulating_with_the_recorded_seed_is_bit_for_bit(bag: Path) -> None:
         lo, hi, whirl = m.lower_hz, m.upper_hz, m.whirl
     else:  # a live recording starts mid-stream: locate it in the node's stream
         stamps = decode_vector3_stamped(raw[MODAL_FREQUENCIES].payloads).stamp_ns
-        index, m = resimulate_recording(config, stamps, freqs[:, 0])
+        index, m = resimulate_recording(config, stamps, freqs[:, 0], rtol=FREQUENCY_RTOL)
         lo, hi, whirl = m.lower_hz[index], m.upper_hz[index], m.whirl[index]
-    assert lo.tobytes() == freqs[:, 0].tobytes()
-    assert hi.tobytes() == freqs[:, 1].tobytes()
+    assert_allclose(lo, freqs[:, 0], rtol=FREQUENCY_RTOL, atol=0)
+    assert_allclose(hi, freqs[:, 1], rtol=FREQUENCY_RTOL, atol=0)
+    # The split is what the rate is read from: within the same tolerance of the frequency.
+    assert_allclose(hi - lo, freqs[:, 1] - freqs[:, 0], rtol=0, atol=FREQUENCY_RTOL * hi.max())
     assert np.array_equal(whirl, freqs[:, 2])
+
+
+def test_a_bag_simulated_here_is_bit_for_bit(tmp_path: Path) -> None:
+    """In one environment: the recorded command re-simulated, replayed and re-run match exactly."""
+    bag = BAGS / "step_mismatched"
+    with BagReader(bag) as reader:
+        custom = reader.read_custom_data()
+    argv = shlex.split(custom[KEY_COMMAND])
+    out = tmp_path / "again"
+    argv[argv.index("--output") + 1] = str(out)
+    proc = subprocess.run(
+        [CBERB, *argv[1:], "--quiet"], capture_output=True, text=True, timeout=120, check=False
+    )
+    assert proc.returncode == 0, proc.stderr
+    result = replay_bag(out)
+    for topic, a in result.metrics["offline_vs_online"].items():
+        assert a["identical"] and a["max_abs_diff_rad_s"] == 0.0, (topic, a)
+    with BagReader(out) as reader:
+        config = GyroConfig.from_custom_data(reader.read_custom_data())
+        raw = reader.read_messages([SPIN_RATE_CMD, MODAL_FREQUENCIES])
+    freqs = decode_vector3_stamped(raw[MODAL_FREQUENCIES].payloads).xyz
+    cmd = decode_vector3_stamped(raw[SPIN_RATE_CMD].payloads).xyz[:, config.axis_index]
+    m = resimulate(config, cmd)
+    assert m.lower_hz.tobytes() == freqs[:, 0].tobytes()
+    assert m.upper_hz.tobytes() == freqs[:, 1].tobytes()
+    assert np.array_equal(m.whirl, freqs[:, 2])
 
 
 def _plain(value: Any) -> Any:

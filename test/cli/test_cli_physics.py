@@ -99,6 +99,32 @@ def test_match_gives_zero_split() -> None:
     assert again["vdc_sense"] == pytest.approx(0.0, abs=1e-5)
 
 
+@pytest.mark.parametrize("sense_v", ["0", "2", "5", "8"])
+def test_match_round_trips_through_the_printed_digits(sense_v: str) -> None:
+    """The vdc_drive that `cberb match` prints, typed back, gives the sense bias again.
+
+    At 0 V the round trip is decided within the frequencies' round-off (model.numerics):
+    the printed drive bias may leave the drive frequency a few ulp above the unbiased sense
+    frequency, and that is a match at zero bias, on every BLAS kernel.
+    """
+    proc = run("match", "--vdc-sense", sense_v)
+    assert proc.returncode == 0, proc.stderr
+    lines = dict(line.split(": ", 1) for line in proc.stdout.splitlines())
+    back = run_json("match", "--vdc-drive", lines["vdc_drive"])
+    assert back["vdc_sense"] == pytest.approx(float(sense_v), abs=1e-4)
+    assert abs(back["split_hz"]) < 1e-6
+
+
+def test_an_unmatchable_bias_names_its_margin_in_hz_and_v() -> None:
+    proc = run("match", "--vdc-drive", "11.28")
+    assert proc.returncode == 2 and len(proc.stderr.splitlines()) == 1
+    msg = proc.stderr
+    assert "Hz above the unbiased sense frequency" in msg and "V more" in msg, msg
+    needed = float(msg.split("vdc_drive >= ")[1].split(" V")[0])
+    assert 11.28 < needed < 11.2804
+    assert run_json("match", "--vdc-drive", repr(needed))["vdc_sense"] < 1e-4
+
+
 @pytest.mark.parametrize(
     ("args", "needle"),
     [

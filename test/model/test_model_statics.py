@@ -129,12 +129,14 @@ _DEVICES = [DeviceParameters(youngs_modulus=e) for e in np.linspace(100e9, 200e9
 def test_pull_in_error_at_and_beyond_pull_in(direction: str) -> None:
     """The model's own V_pi and anything above: PullInError naming 'pull-in' and the value.
 
-    Run over 41 moduli because exactly-at-V_pi is decided by the last bit of r = 4/27.
+    Run over 41 moduli; the last 256 eps below V_pi count as at pull-in (model.numerics),
+    so the decision does not hang on the last bit of V_pi.
     """
     for device in _DEVICES:
         base = OperatingPoint(device)
         vpi = getattr(base, direction).pull_in_v
-        for v in (vpi, np.nextafter(vpi, np.inf), vpi * 1.0001, 2 * vpi, 1e4):
+        band = (vpi * (1 - 255 * 2.0**-52), np.nextafter(vpi, 0.0))
+        for v in (*band, vpi, np.nextafter(vpi, np.inf), vpi * 1.0001, 2 * vpi, 1e4):
             with pytest.raises(PullInError) as info:
                 base.with_bias(**{f"vdc_{direction}": v})
             assert isinstance(info.value, ParameterError)
@@ -159,13 +161,13 @@ def test_static_deflection_raises_for_arrays_naming_the_first_bad_value() -> Non
 
 @pytest.mark.parametrize("direction", ["sense", "drive"])
 def test_never_nan_up_to_pull_in(direction: str) -> None:
-    """Dense sweep and the last representable voltages below V_pi: finite, >= 0, no NaN."""
+    """Dense sweep and the last voltages allowed below V_pi: finite, >= 0, no NaN."""
     base = OperatingPoint(DeviceParameters())
     vpi = getattr(base, direction).pull_in_v
     volts = np.concatenate(
-        [np.linspace(0.0, vpi, 200, endpoint=False), vpi * (1 - np.logspace(-1, -15, 15))]
+        [np.linspace(0.0, vpi, 200, endpoint=False), vpi * (1 - np.logspace(-1, -13, 13))]
     )
-    for v in (*volts, np.nextafter(vpi, 0.0)):
+    for v in (*volts, vpi * (1 - 300 * 2.0**-52)):
         op = base.with_bias(**{f"vdc_{direction}": float(v)})
         f = op.uncoupled_frequencies_hz(direction)
         assert np.all(np.isfinite(f)) and np.all(f >= 0)

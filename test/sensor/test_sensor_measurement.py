@@ -51,8 +51,8 @@ def test_ideal_round_trip_matched(matched: OperatingPoint) -> None:
 
 
 def test_ideal_mismatched_rest_reads_zero(mismatched: OperatingPoint) -> None:
-    # The core refuses the exact rest pair of a mismatched point by a few ulps; the
-    # measurement layer reads it as rate 0 instead of dropping it.
+    # The model's own rest pair of a mismatched point sits within a few ulp of the zero-rate
+    # split, on either side by the kernel: within the pair's round-off it reads rate 0.
     s = FmGyroSimulator(mismatched, IDEAL).step(0.0)
     assert s.valid and s.rate_estimate_rad_s == 0.0
     m = FmGyroSimulator(mismatched, IDEAL).simulate([1e-3, 2.0, -2.0])
