@@ -174,7 +174,7 @@ rosbag2_bagfile_information:
     message_count: 1802
   custom_data:
     cberb_ros.format: '2'
-    cberb_ros.version: 0.3.0
+    cberb_ros.version: 0.4.0
     cberb_ros.source: simulate
     cberb_ros.parameters: '{"amplitude_drive_m": 2e-07, "amplitude_sense_m": 2e-07,
       "beam_length": 0.0004, "beam_thickness": 1e-05, "beam_width": 1e-05, "bias_drift_v_per_sqrt_s":
@@ -202,7 +202,7 @@ rosbag2_bagfile_information:
       --mode-match-tracking-bandwidth-hz 0.1 --sensitive-axis x --device-spread 0.0
       --misalignment-std 0.0 --frame-id imu_link --start-ns 1700000000000000000 --output
       bags/sine_mode_matched
-    cberb_ros.operating_point: '{"vdc_drive_v": 12.21009272303785, "vdc_sense_v":
+    cberb_ros.operating_point: '{"vdc_drive_v": 12.21009272303783, "vdc_sense_v":
       5.0, "quality_factor": 10000.0, "zero_rate_lower_hz": 14843.594721737789, "zero_rate_upper_hz":
       14843.594721737792, "zero_rate_split_hz": 3.637978807091713e-12, "max_rate_rad_s":
       92341.19844128385}'

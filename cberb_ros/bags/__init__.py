@@ -22,7 +22,7 @@ from cberb_ros.bags.cdr import (
     split_rows,
 )
 from cberb_ros.bags.errors import BagError
-from cberb_ros.bags.mcap_writer import DEFAULT_CHUNK_SIZE_BYTES
+from cberb_ros.bags.mcap_writer import DEFAULT_CHUNK_DURATION_NS, DEFAULT_CHUNK_SIZE_BYTES
 from cberb_ros.bags.metadata import RELIABLE_QOS, SENSOR_DATA_QOS, QosProfile
 from cberb_ros.bags.reader import BagReader, RawMessages, TopicInfo, Truncation, read_bag
 from cberb_ros.bags.repair import RepairReport, repair_bag
@@ -30,6 +30,7 @@ from cberb_ros.bags.writer import BagWriter
 from cberb_ros.interfaces import IMU, VECTOR3_STAMPED
 
 __all__ = [
+    "DEFAULT_CHUNK_DURATION_NS",
     "DEFAULT_CHUNK_SIZE_BYTES",
     "IMU",
     "RELIABLE_QOS",

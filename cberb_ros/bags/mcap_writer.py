@@ -2,8 +2,11 @@
 
 The writer builds Message records for a whole batch in one numpy operation and emits a
 Chunk (plus its Message Index records) each time roughly ``chunk_size_bytes`` of records
-are pending, flushing the file after every chunk. A process killed mid-recording
-therefore loses at most the pending chunk; everything before it is complete records.
+are pending, or before a message would stretch the pending chunk over more than
+``chunk_duration_ns`` of log time, flushing the file after every chunk. A chunk is then a
+time window across the topics written in it, so a damaged chunk costs one window of each
+topic, never a whole topic; a process killed mid-recording loses at most the pending
+chunk, and everything before it is complete records.
 Structural records (header, schema, channel, summary, footer) are serialised with the
 ``mcap`` package's record classes.
 """
@@ -40,6 +43,7 @@ from cberb_ros.bags.mcap_records import INDEX_HEAD, MAGIC, MESSAGE_HEAD
 from cberb_ros.bags.payloads import BytesLike, as_matrix
 
 DEFAULT_CHUNK_SIZE_BYTES = 64 * 1024
+DEFAULT_CHUNK_DURATION_NS = 500_000_000  # a chunk spans at most 0.5 s of log time
 _CHUNK_HEAD = struct.Struct("<BQQQQII")  # opcode, length, start, end, size, crc, len('')
 _U64_MAX = 2**64 - 1
 
@@ -79,6 +83,7 @@ class McapStreamWriter:
     Args:
         path: File to create; it must not exist.
         chunk_size_bytes: Uncompressed size at which a chunk is closed and flushed.
+        chunk_duration_ns: Longest log-time span of one chunk (None: size alone).
         profile: MCAP profile (``ros2`` for rosbag2).
         library: Writer identification stored in the header.
     """
@@ -88,12 +93,17 @@ class McapStreamWriter:
         path: Path,
         *,
         chunk_size_bytes: int = DEFAULT_CHUNK_SIZE_BYTES,
+        chunk_duration_ns: int | None = DEFAULT_CHUNK_DURATION_NS,
         profile: str = "ros2",
         library: str = "cberb_ros",
     ) -> None:
         if chunk_size_bytes < 1:
             msg = f"chunk_size_bytes {chunk_size_bytes} must be >= 1"
             raise BagError(msg)
+        if chunk_duration_ns is not None and chunk_duration_ns < 1:
+            msg = f"chunk_duration_ns {chunk_duration_ns}; allowed: >= 1 ns or None"
+            raise BagError(msg)
+        self._chunk_duration = chunk_duration_ns
         self.path = path
         try:
             self._file: BinaryIO = path.open("xb")
@@ -194,6 +204,8 @@ class McapStreamWriter:
             raise BagError(msg)
         seq = self._sequence[channel_id] if sequence is None else sequence
         self._sequence[channel_id] = (seq + 1) & 0xFFFFFFFF
+        if self._outside_window(log_time_ns):
+            self.flush()
         pend = self._pending
         head = struct.pack(
             "<BQHIQQ",
@@ -458,6 +470,14 @@ class McapStreamWriter:
             msg = f"{self.path}: channel id {channel_id} not registered ({sorted(self._channels)})"
             raise BagError(msg)
 
+    def _outside_window(self, log_time_ns: int) -> bool:
+        """Whether this log time would stretch the pending chunk past its duration."""
+        pend = self._pending
+        if self._chunk_duration is None or not pend.count:
+            return False
+        span = max(pend.end_ns, log_time_ns) - min(pend.start_ns, log_time_ns)
+        return span > self._chunk_duration
+
     def _count(self, channel_id: int, n: int, start_ns: int, end_ns: int) -> None:
         self.channel_message_counts[channel_id] += n
         self.message_start_ns = min(self.message_start_ns, start_ns)
@@ -472,13 +492,24 @@ class McapStreamWriter:
     ) -> None:
         """Split a batch (record ``i`` at ``blob[offsets[i]:offsets[i+1]]``) into chunks."""
         n = times.shape[0]
+        ordered = bool(n < 2 or np.all(times[1:] >= times[:-1]))
         i = 0
         while i < n:
+            t_i = int(times[i])
+            if self._outside_window(t_i):
+                self.flush()
             pend = self._pending
             room = max(self._chunk_size - pend.nbytes, 1)
             # First record whose start lies at or beyond the room left in this chunk.
             j = int(np.searchsorted(offsets, offsets[i] + np.uint64(room), side="left"))
             j = min(max(j, i + 1), n)
+            if self._chunk_duration is not None:
+                # Records that keep the chunk within its time window (one at a time where
+                # the batch is not in time order).
+                start = min(pend.start_ns, t_i) if pend.count else t_i
+                limit = np.uint64(min(start + self._chunk_duration, _U64_MAX))
+                fit = int(np.searchsorted(times, limit, side="right")) if ordered else i + 1
+                j = min(j, max(fit, i + 1))
             lo, hi = int(offsets[i]), int(offsets[j])
             part_times = times[i:j]
             pend.bulk[channel_id].append(

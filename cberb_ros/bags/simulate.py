@@ -48,8 +48,10 @@ import numpy.typing as npt
 from cberb_ros.bags.cdr import encode_imu, encode_temperature, encode_vector3_stamped, typestore
 from cberb_ros.bags.config import GyroConfig
 from cberb_ros.bags.errors import BagError
-from cberb_ros.bags.mcap_writer import DEFAULT_CHUNK_SIZE_BYTES
+from cberb_ros.bags.mcap_records import MESSAGE_HEAD
+from cberb_ros.bags.mcap_writer import DEFAULT_CHUNK_DURATION_NS, DEFAULT_CHUNK_SIZE_BYTES
 from cberb_ros.bags.metadata import RELIABLE_QOS
+from cberb_ros.bags.payloads import as_matrix
 from cberb_ros.bags.writer import BagWriter
 from cberb_ros.interfaces import (
     AXES,
@@ -87,7 +89,6 @@ from cberb_ros.sensor.three_axis import ThreeAxisGyro
 DEFAULT_START_NS = 1_700_000_000 * NS_PER_S
 """Stamp of the first sample unless told otherwise: fixed, so a bag is reproducible."""
 DEFAULT_BLOCK = 65_536
-_SLICE = 4096  # samples per topic written in turn
 MAX_SAMPLES = 200_000_000
 # The status name gyro_sim publishes from the root namespace.
 DIAGNOSTIC_NAME = status_name(GYRO_SIM_NODE, GYRO_STATUS_SUFFIX)
@@ -425,6 +426,59 @@ def simulated_topics(config: GyroConfig) -> tuple[str, ...]:
     return tuple(t for t in RECORDED_TOPICS if t != MODAL_FREQUENCIES) + axes
 
 
+def _window_samples(
+    b: _Block, period: int, chunk_size_bytes: int, chunk_duration_ns: int | None
+) -> int:
+    """Samples per chunk: every topic of that many samples fits one chunk's size and span.
+
+    An eighth of the chunk size is left for the diagnostics message a window may hold, so
+    the size limit never closes a chunk inside a window (which would make the chunks
+    depend on how the blocks cut the windows).
+    """
+    per_sample = 0
+    for payloads in (*b.every.values(), *b.ok_payloads.values()):
+        matrix = as_matrix(payloads)
+        size = matrix.shape[1] if matrix is not None else max(map(len, payloads), default=0)
+        per_sample += MESSAGE_HEAD + size
+    by_size = max(1, (chunk_size_bytes - chunk_size_bytes // 8) // max(per_sample, 1))
+    by_time = max(1, chunk_duration_ns // period) if chunk_duration_ns is not None else by_size
+    return min(by_size, by_time)
+
+
+def _write_windows(
+    bag: BagWriter,
+    b: _Block,
+    first: int,
+    stamps: npt.NDArray[np.int64],
+    diags: list[tuple[int, bytes]],
+    window: int,
+) -> None:
+    """Write a block window by window: every topic of samples [k w, (k + 1) w), then the chunk
+    closes. Windows are counted from the first sample of the run, so the chunks are the same
+    whatever the block size; a diagnostics message goes into the window of its stamp."""
+    count = stamps.size
+    ok = b.ok
+    index_ok = np.flatnonzero(ok)
+    a = 0
+    d = 0
+    while a < count:
+        e = min(count, (((first + a) // window) + 1) * window - first)
+        for topic, payloads in b.every.items():
+            bag.write_many(topic, stamps[a:e], payloads[a:e])
+        a_ok, e_ok = np.searchsorted(index_ok, [a, e])
+        if e_ok > a_ok:
+            for topic in (IMU_DATA_RAW, RATE_ESTIMATE):
+                bag.write_many(topic, stamps[index_ok[a_ok:e_ok]], b.ok_payloads[topic][a_ok:e_ok])
+        while d < len(diags) and diags[d][0] <= stamps[e - 1]:
+            bag.write(DIAGNOSTICS, *diags[d])
+            d += 1
+        if (first + e) % window == 0:
+            bag.flush()
+        a = e
+    for stamp, payload in diags[d:]:
+        bag.write(DIAGNOSTICS, stamp, payload)
+
+
 def simulate_bag(
     output: str | Path,
     config: GyroConfig,
@@ -433,6 +487,7 @@ def simulate_bag(
     start_ns: int = DEFAULT_START_NS,
     block: int = DEFAULT_BLOCK,
     chunk_size_bytes: int = DEFAULT_CHUNK_SIZE_BYTES,
+    chunk_duration_ns: int | None = DEFAULT_CHUNK_DURATION_NS,
     progress: Progress | None = None,
 ) -> SimulationResult:
     """Simulate ``duration_s`` of the gyroscope into a new bag directory ``output``.
@@ -444,6 +499,8 @@ def simulate_bag(
         start_ns: Header stamp (and log time) of the first sample.
         block: Samples simulated and written per batch.
         chunk_size_bytes: MCAP chunk size.
+        chunk_duration_ns: Longest log-time span of one chunk (None: size alone). Each
+            chunk holds every topic of its window of samples (``_write_windows``).
         progress: Called after each block with the samples it held.
 
     Raises:
@@ -469,7 +526,10 @@ def simulate_bag(
     topics = simulated_topics(config)
     counts = dict.fromkeys(topics, 0)
     clamped_total = invalid_total = 0
-    with BagWriter(output, chunk_size_bytes=chunk_size_bytes) as bag:
+    window: int | None = None  # samples per chunk, fixed by the first block
+    with BagWriter(
+        output, chunk_size_bytes=chunk_size_bytes, chunk_duration_ns=chunk_duration_ns
+    ) as bag:
         for key, value in config.custom_data().items():
             bag.set_custom_data(key, value)
         for topic in topics:
@@ -487,19 +547,9 @@ def simulate_bag(
             ok = b.ok
             clamped = np.asarray(b.clamped.any(axis=1))
             invalid = np.asarray(b.invalid.any(axis=1))
-            stamps_ok = stamps[ok]
-            # Interleave the topics in slices of time, as a recorder would: a bag cut short
-            # then holds every topic up to about the same stamp.
-            cut = np.searchsorted(stamps_ok, stamps[::_SLICE])
-            bounds = [*range(0, count, _SLICE), count]
-            for j in range(len(bounds) - 1):
-                a, e = bounds[j], bounds[j + 1]
-                a_ok, e_ok = int(cut[j]), int(cut[j + 1]) if j + 1 < len(cut) else stamps_ok.size
-                for topic, payloads in b.every.items():
-                    bag.write_many(topic, stamps[a:e], payloads[a:e])
-                if e_ok > a_ok:
-                    for topic in (IMU_DATA_RAW, RATE_ESTIMATE):
-                        bag.write_many(topic, stamps_ok[a_ok:e_ok], b.ok_payloads[topic][a_ok:e_ok])
+            if window is None:
+                window = _window_samples(b, period, chunk_size_bytes, chunk_duration_ns)
+            diags: list[tuple[int, bytes]] = []
             for topic in b.every:
                 counts[topic] += count
             counts[IMU_DATA_RAW] += int(ok.sum())
@@ -532,7 +582,7 @@ def simulate_bag(
                         invalid_axes=tuple(int(k) for k in diag_axes),
                         totals=totals,
                     )
-                    bag.write(DIAGNOSTICS, next_diag_ns, payload)
+                    diags.append((next_diag_ns, payload))
                     counts[DIAGNOSTICS] += 1
                 diag_counts = {"clamped": 0, "invalid": 0}
                 diag_axes = np.zeros(width, dtype=np.int64)
@@ -545,6 +595,7 @@ def simulate_bag(
             diag_counts["clamped"] += int(clamped[pos:].sum())
             diag_counts["invalid"] += int(invalid[pos:].sum())
             diag_axes += b.invalid[pos:].sum(axis=0)
+            _write_windows(bag, b, first, stamps, diags, window)
             if progress is not None:
                 progress(count)
     return SimulationResult(

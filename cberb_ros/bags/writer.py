@@ -13,7 +13,11 @@ from cberb_ros import __version__
 from cberb_ros.bags.cdr import typestore
 from cberb_ros.bags.errors import BagError
 from cberb_ros.bags.lifecycle import Closing
-from cberb_ros.bags.mcap_writer import DEFAULT_CHUNK_SIZE_BYTES, McapStreamWriter
+from cberb_ros.bags.mcap_writer import (
+    DEFAULT_CHUNK_DURATION_NS,
+    DEFAULT_CHUNK_SIZE_BYTES,
+    McapStreamWriter,
+)
 from cberb_ros.bags.metadata import (
     RELIABLE_QOS,
     BagMetadata,
@@ -36,19 +40,25 @@ class BagWriter(Closing):
 
     The bag stays readable if the process dies: schemas and channels are on disk as
     soon as a topic is added, messages are flushed chunk by chunk (``chunk_size_bytes``
-    of records at a time), and ``metadata.yaml`` exists from the start (zero counts,
-    rewritten by :meth:`finish`). ``repair_bag`` restores index and counts after a crash.
+    of records at a time, spanning at most ``chunk_duration_ns`` of log time), and
+    ``metadata.yaml`` exists from the start (zero counts, rewritten by :meth:`finish`).
+    ``repair_bag`` restores index and counts after a crash.
 
     Args:
         path: Bag directory to create; it must not exist.
         chunk_size_bytes: Records per chunk, in bytes; at most this much is lost on a crash.
+        chunk_duration_ns: Longest log-time span of one chunk (0.5 s; None: size alone).
 
     Raises:
         BagError: ``path`` exists or cannot be created.
     """
 
     def __init__(
-        self, path: str | Path, *, chunk_size_bytes: int = DEFAULT_CHUNK_SIZE_BYTES
+        self,
+        path: str | Path,
+        *,
+        chunk_size_bytes: int = DEFAULT_CHUNK_SIZE_BYTES,
+        chunk_duration_ns: int | None = DEFAULT_CHUNK_DURATION_NS,
     ) -> None:
         self.path = Path(path)
         if self.path.exists():
@@ -61,7 +71,10 @@ class BagWriter(Closing):
             raise BagError(msg) from None
         self.mcap_path = self.path / f"{self.path.name}_0.mcap"
         self._mcap = McapStreamWriter(
-            self.mcap_path, chunk_size_bytes=chunk_size_bytes, library=f"cberb_ros {__version__}"
+            self.mcap_path,
+            chunk_size_bytes=chunk_size_bytes,
+            chunk_duration_ns=chunk_duration_ns,
+            library=f"cberb_ros {__version__}",
         )
         self._topics: dict[str, _Topic] = {}
         self._custom_data: dict[str, str] = {}

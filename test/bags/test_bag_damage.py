@@ -29,7 +29,7 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.rosbag2 import Reader
 
 from cberb_ros import cli
-from cberb_ros.bags import BagReader
+from cberb_ros.bags import BagReader, BagWriter
 from cberb_ros.bags.config import GyroConfig
 from cberb_ros.bags.simulate import simulate_bag
 from cberb_ros.interfaces import GYRO_TOPICS, MODAL_FREQUENCIES
@@ -64,8 +64,17 @@ def references(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict[str, 
         custom = reader.read_custom_data()
     messages = {t: (r.msgtype, r.log_time_ns, r.payloads) for t, r in raw.items()}
     theirs = write_ros2_mcap(root / "theirs", messages, custom, compression="zstd", chunk_size=8192)
+    # The same messages topic by topic, chunks by size alone: chunks of one channel's equal
+    # records, as a writer that batches by topic makes them (the reader's fast path).
+    by_topic = root / "by-topic"
+    with BagWriter(by_topic, chunk_size_bytes=4096, chunk_duration_ns=None) as writer:
+        for key, value in custom.items():
+            writer.set_custom_data(key, value)
+        for topic, (msgtype, log_time_ns, payloads) in messages.items():
+            writer.add_topic(topic, msgtype)
+            writer.write_many(topic, log_time_ns, payloads)
     out = _Refs()
-    for name, bag in (("ours", ours), ("rosbag2-zstd", theirs)):
+    for name, bag in (("ours", ours), ("rosbag2-zstd", theirs), ("ours-by-topic", by_topic)):
         (mcap_file,) = bag.glob("*.mcap")
         fmap = map_file(mcap_file)
         assert len(fmap.chunks) > 20
@@ -249,7 +258,7 @@ def test_message_index_pointing_elsewhere_is_rebuilt(
     references: dict[str, Any], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     """A flipped high bit in a message index's offset: no CRC covers it, the records do."""
-    ref = references["ours"]
+    ref = references["ours-by-topic"]
     # A chunk of one channel's equal records: the reader's fast path, which reads them
     # where they tile the chunk.
     chunk = next(c for c in ref["map"].chunks if len({m[0] for m in c.messages}) == 1)

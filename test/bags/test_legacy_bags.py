@@ -67,7 +67,11 @@ def test_layout_1_bags_replay_as_they_did(name: str) -> None:
     for key in STABLE:
         _close(got[key], ref[key], key, rate_tol)
     assert got["allan"]["tau_s"] == ref["allan"]["tau_s"]
-    assert got["allan"]["adev_rad_s"] == pytest.approx(ref["allan"]["adev_rad_s"], rel=1e-9)
+    # Rates, so within the rate tolerance (numpy's SIMD level alone moves the longest tau's
+    # deviation of step_mismatched by 1e-9 relative, 1e-11 rad/s).
+    assert got["allan"]["adev_rad_s"] == pytest.approx(
+        ref["allan"]["adev_rad_s"], rel=1e-9, abs=rate_tol
+    )
 
 
 @pytest.mark.parametrize("name", sorted(REFERENCE))

@@ -70,8 +70,8 @@ def test_the_sample_bags_are_there_and_small() -> None:
             custom = reader.read_custom_data()
         config = GyroConfig.from_custom_data(custom)
         if config.source == "simulate":
-            # step_mismatched predates /spin_rate_applied (replay then compares with the
-            # command); every other recorded topic is there.
+            # A bag without /spin_rate_applied (replay then compares with the command) is
+            # still a sample bag; every other recorded topic is there.
             assert set(RECORDED_TOPICS) - {SPIN_RATE_APPLIED} <= set(counts) <= set(RECORDED_TOPICS)
             assert all(n >= 100 for t, n in counts.items() if t != DIAGNOSTICS)
             assert counts[DIAGNOSTICS] >= 1  # 1 Hz
