@@ -31,13 +31,7 @@ CHUNK_FIXED = struct.Struct("<QQQII")  # start, end, uncompressed size, crc, len
 RECORD_HEAD = struct.Struct("<BQ")  # opcode, length
 CHUNK_HEAD_BYTES = RECORD_HEAD.size + CHUNK_FIXED.size  # up to the compression string
 COMPRESSIONS = ("", "zstd", "lz4")
-# The MCAP well-known encodings. A name outside them is a damaged record (there is no CRC
-# to say so): rosbag2 readers refuse, or misread, anything else.
-SCHEMA_ENCODINGS = frozenset(
-    ("", "protobuf", "flatbuffer", "ros1msg", "ros2msg", "ros2idl", "omgidl", "jsonschema")
-)
-MESSAGE_ENCODINGS = frozenset(("ros1", "cdr", "protobuf", "flatbuffer", "cbor", "msgpack", "json"))
-# Schema encodings whose data is text.
+# Schema encodings whose data the specification defines as UTF-8 text.
 TEXT_SCHEMA_ENCODINGS = frozenset(("ros2msg", "ros2idl", "omgidl", "jsonschema", "ros1msg"))
 # A chunk larger than this is taken for a damaged size field, not allocated.
 MAX_CHUNK_BYTES = 1 << 31
@@ -194,11 +188,18 @@ def _string(buf: bytes | memoryview, p: int, end: int) -> tuple[str, int]:
         raise RecordError("string is not UTF-8") from None
 
 
-def parse_schema(buf: bytes | memoryview, p: int, end: int) -> Schema:
-    """The Schema record whose fields span ``buf[p:end]``.
+def parse_schema(buf: bytes | memoryview, p: int, end: int, *, exact: bool = False) -> Schema:
+    """The Schema record whose fields lie in ``buf[p:end]`` (bytes after them ignored).
+
+    Args:
+        buf: The bytes holding the record.
+        p: Where its fields start.
+        end: Where the record ends.
+        exact: Refuse bytes after the fields (a resynchronisation's stronger test).
 
     Raises:
-        RecordError: The fields do not fill the record exactly.
+        RecordError: A field overruns the record, schema id 0 (reserved), or schema data of
+            a text encoding that is not UTF-8.
     """
     if end - p < 2:
         raise RecordError("schema record cut short")
@@ -208,13 +209,11 @@ def parse_schema(buf: bytes | memoryview, p: int, end: int) -> Schema:
     if end - q < 4:
         raise RecordError("schema data length cut short")
     (n,) = struct.unpack_from("<I", buf, q)
-    if q + 4 + n != end:
+    if q + 4 + n > end or (exact and q + 4 + n != end):
         raise RecordError("schema fields do not fill the record")
     if sid == 0:
         raise RecordError("schema id 0 is reserved")
-    if encoding not in SCHEMA_ENCODINGS:
-        raise RecordError(f"schema encoding {encoding!r} is not a known one")
-    data = bytes(buf[q + 4 : end])
+    data = bytes(buf[q + 4 : q + 4 + n])
     if encoding in TEXT_SCHEMA_ENCODINGS:
         try:
             data.decode("utf-8")
@@ -223,36 +222,36 @@ def parse_schema(buf: bytes | memoryview, p: int, end: int) -> Schema:
     return Schema(id=sid, name=name, encoding=encoding, data=data)
 
 
-def parse_channel(buf: bytes | memoryview, p: int, end: int) -> Channel:
-    """The Channel record whose fields span ``buf[p:end]``.
+def parse_channel(buf: bytes | memoryview, p: int, end: int, *, exact: bool = False) -> Channel:
+    """The Channel record whose fields lie in ``buf[p:end]`` (bytes after them ignored).
 
     Raises:
-        RecordError: The fields do not fill the record exactly.
+        RecordError: A field overruns the record (or, when ``exact``, does not fill it).
     """
     if end - p < 4:
         raise RecordError("channel record cut short")
     cid, schema_id = struct.unpack_from("<HH", buf, p)
     topic, q = _string(buf, p + 4, end)
     encoding, q = _string(buf, q, end)
-    if encoding not in MESSAGE_ENCODINGS:
-        raise RecordError(f"message encoding {encoding!r} is not a known one")
-    metadata = parse_string_map(buf, q, end)
+    metadata = parse_string_map(buf, q, end, exact=exact)
     return Channel(
         id=cid, topic=topic, message_encoding=encoding, metadata=metadata, schema_id=schema_id
     )
 
 
-def parse_string_map(buf: bytes | memoryview, p: int, end: int) -> dict[str, str]:
-    """A map<string, string> that must end exactly at ``end``.
+def parse_string_map(
+    buf: bytes | memoryview, p: int, end: int, *, exact: bool = False
+) -> dict[str, str]:
+    """A map<string, string> at ``buf[p:]`` that ends at or before ``end``.
 
     Raises:
-        RecordError: It does not.
+        RecordError: It overruns ``end`` (or, when ``exact``, does not end there).
     """
     if end - p < 4:
         raise RecordError("map length cut short")
     (n,) = struct.unpack_from("<I", buf, p)
     q, stop = p + 4, p + 4 + n
-    if stop != end:
+    if stop > end or (exact and stop != end):
         raise RecordError("map does not fill its record")
     out: dict[str, str] = {}
     while q < stop:
@@ -296,6 +295,22 @@ class ChunkRecords:
         if not logs:
             return 0, 0
         return min(int(t[0]) for t in logs), max(int(t[-1]) for t in logs)
+
+    def publish_times(self, cid: int) -> IntArray:
+        """The channel's publish times, in the order of :attr:`messages`."""
+        return self._field(cid, 23, "<u8").astype(np.int64)
+
+    def sequences(self, cid: int) -> npt.NDArray[np.uint32]:
+        """The channel's sequence numbers, in the order of :attr:`messages`."""
+        return self._field(cid, 11, "<u4").astype(np.uint32)
+
+    def _field(self, cid: int, at: int, dtype: str) -> npt.NDArray[np.generic]:
+        offsets = self.messages[cid].record_offsets
+        width = np.dtype(dtype).itemsize
+        if offsets.size == 0:
+            return np.zeros(0, dtype)
+        u8 = np.frombuffer(self.data, np.uint8)
+        return u8[offsets[:, None] + np.arange(at, at + width)].copy().view(dtype)[:, 0]
 
     def payloads(self, cid: int) -> Payloads:
         """The channel's payloads: one ``(N, size)`` uint8 array when they share a size."""
@@ -350,7 +365,23 @@ def chunk_records(
         fast = _by_index(data, index)
         if fast is not None:
             return fast
-    return _walk(data, agreed=not index)
+    out = _walk(data, agreed=True)
+    if index is not None:
+        out.index_agreed = _index_agrees(out, index)
+    return out
+
+
+def _index_agrees(records: ChunkRecords, index: Mapping[int, npt.NDArray[np.uint64]]) -> bool:
+    """Whether the index lists exactly the walked messages (empty entries list none)."""
+    listed = {cid for cid, e in index.items() if e.size}
+    if listed != {cid for cid, s in records.messages.items() if len(s)}:
+        return False
+    for cid in listed:
+        s, e = records.messages[cid], index[cid]
+        walked = sorted(zip(s.log_time_ns.tolist(), s.record_offsets.tolist(), strict=True))
+        if walked != sorted(map(tuple, e.astype(np.int64).tolist())):
+            return False
+    return True
 
 
 _HEAD_DTYPE = np.dtype(
@@ -511,9 +542,11 @@ def _walk(data: bytes, *, start: int = 0, stop: int | None = None, agreed: bool)
 
 
 def parse_message_indexes(
-    buf: bytes | memoryview, at: int, nbytes: int
+    buf: bytes | memoryview, at: int, nbytes: int, *, exact: bool = False
 ) -> dict[int, npt.NDArray[np.uint64]]:
     """The Message Index records in ``buf[at: at + nbytes]``, per channel ``(N, 2)``.
+
+    Bytes after a record's entries are ignored (``exact`` refuses them).
 
     Raises:
         RecordError: A record that is not a well-formed Message Index.
@@ -525,7 +558,8 @@ def parse_message_indexes(
             raise RecordError("message index record cut short")
         op, length = RECORD_HEAD.unpack_from(buf, p)
         cid, pairs = struct.unpack_from("<HI", buf, p + 9)
-        if op != Opcode.MESSAGE_INDEX or length != 6 + pairs or pairs % 16 or p + 9 + length > stop:
+        fits = length == 6 + pairs if exact else length >= 6 + pairs
+        if op != Opcode.MESSAGE_INDEX or not fits or pairs % 16 or p + 9 + length > stop:
             raise RecordError(f"malformed message index record at byte {p}")
         out[cid] = np.frombuffer(buf, "<u8", pairs // 8, p + 15).reshape(-1, 2).astype(np.uint64)
         p += 9 + length

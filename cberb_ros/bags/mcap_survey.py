@@ -368,6 +368,16 @@ class _Surveyor:
         if not stats or (total and not chunks):
             self.s.summary_problem = "summary without statistics or chunk indexes"
             return False
+        # Schema and Channel records in the summary are optional: when the ones the
+        # messages need are only in the data section (inside chunks, say), a walk finds them.
+        needed = {c for c, n in s.channel_message_counts.items() if n}
+        for c in chunks:
+            needed |= c.channel_ids or set()
+        missing = needed - set(s.channels)
+        missing_schemas = {ch.schema_id for ch in s.channels.values()} - set(s.schemas) - {0}
+        if missing or missing_schemas:
+            self.s.summary_problem = "summary without the schemas or channels of its messages"
+            return False
         s.chunks = sorted(chunks, key=lambda c: c.offset)
         s.valid_bytes = self.size
         return True
@@ -695,9 +705,7 @@ class _Surveyor:
         elif op == Opcode.HEADER:
             body = self._read(p + 9, length)
             profile, q = _string(body, 0, length)
-            _, q = _string(body, q, length)
-            if q != length:
-                raise RecordError("header fields do not fill the record")
+            _string(body, q, length)  # the library; bytes after it are ignored
             s.profile = profile
         elif op == Opcode.METADATA:
             body = self._read(p, end - p)
@@ -834,17 +842,17 @@ class _Surveyor:
             if op == Opcode.MESSAGE_INDEX:
                 if len(head) < 15 or struct.unpack_from("<I", head, 11)[0] + 6 != length:
                     return "bad", q
-                parse_message_indexes(self._read(q, end - q), 0, end - q)
+                parse_message_indexes(self._read(q, end - q), 0, end - q, exact=True)
             elif op == Opcode.METADATA:
                 if struct.unpack_from("<I", head, 9)[0] > length:
                     return "bad", q
                 body = self._read(q, end - q)
                 _, r = _string(body, 9, end - q)
-                parse_string_map(body, r, end - q)
+                parse_string_map(body, r, end - q, exact=True)
             elif op == Opcode.SCHEMA:
-                parse_schema(self._read(q + 9, length), 0, length)
+                parse_schema(self._read(q + 9, length), 0, length, exact=True)
             elif op == Opcode.CHANNEL:
-                parse_channel(self._read(q + 9, length), 0, length)
+                parse_channel(self._read(q + 9, length), 0, length, exact=True)
         except (RecordError, struct.error):
             return "bad", q
         firm = (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.METADATA, Opcode.MESSAGE_INDEX)
@@ -891,8 +899,8 @@ def _check_attachment(body: bytes) -> None:
         raise RecordError("attachment data length cut short")
     (n,) = struct.unpack_from("<Q", body, p)
     p += 8 + n
-    if p + 4 != len(body):
-        raise RecordError("attachment fields do not fill the record")
+    if p + 4 > len(body):
+        raise RecordError("attachment fields overrun the record")
     (crc,) = struct.unpack_from("<I", body, p)
     if crc and zlib.crc32(body[:p]) != crc:
         raise RecordError("attachment CRC mismatch")
@@ -909,8 +917,8 @@ def _parse_chunk_index(buf: bytes, p: int, end: int) -> ChunkEntry:
     q += nmap
     (index_bytes,) = struct.unpack_from("<Q", buf, q)
     _compression, q = _string(buf, q + 8, end)
-    if q + 16 != end:
-        raise RecordError("chunk index fields do not fill the record")
+    if q + 16 > end:
+        raise RecordError("chunk index fields overrun the record")
     return ChunkEntry(
         offset=offset,
         record_bytes=length,
@@ -928,7 +936,7 @@ def _parse_statistics(buf: bytes, p: int, end: int) -> dict[int, int]:
     # start u64, end u64, then map<u16, u64>.
     (nmap,) = struct.unpack_from("<I", buf, p + 42)
     q = p + 46
-    if nmap % 10 or q + nmap != end:
+    if nmap % 10 or q + nmap > end:
         raise RecordError("statistics counts map is malformed")
     out = {}
     for i in range(0, nmap, 10):

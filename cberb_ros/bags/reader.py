@@ -26,7 +26,7 @@ import yaml
 from cberb_ros.bags.cdr import split_rows
 from cberb_ros.bags.errors import BagError
 from cberb_ros.bags.lifecycle import Closing
-from cberb_ros.bags.mcap_chunks import RecordError, chunk_records
+from cberb_ros.bags.mcap_chunks import ChunkRecords, RecordError, chunk_records
 from cberb_ros.bags.mcap_records import Damage, McapChannel, channels_from, order_by_time
 from cberb_ros.bags.mcap_survey import ChunkEntry, McapSurvey, lost_counts, open_mcap, read_chunk
 from cberb_ros.bags.metadata import (
@@ -75,12 +75,18 @@ class Truncation:
 
 @dataclass(frozen=True, eq=False)
 class RawMessages:
-    """Serialised messages of one topic, ordered by log time."""
+    """Serialised messages of one topic, ordered by log time (ties in file order).
+
+    ``publish_time_ns`` and ``sequence`` are the MCAP records' fields (None where the
+    storage keeps none: sqlite3).
+    """
 
     topic: str
     msgtype: str
     log_time_ns: npt.NDArray[np.int64]
     payloads: list[bytes]
+    publish_time_ns: npt.NDArray[np.int64] | None = None
+    sequence: npt.NDArray[np.uint32] | None = None
 
     def __len__(self) -> int:
         """Number of messages."""
@@ -98,6 +104,8 @@ class MessageBatch:
     topic: str
     log_time_ns: npt.NDArray[np.int64]
     payloads: Payloads
+    publish_time_ns: npt.NDArray[np.int64] | None = None
+    sequence: npt.NDArray[np.uint32] | None = None
 
     def __len__(self) -> int:
         """Number of messages."""
@@ -203,19 +211,36 @@ class BagReader(Closing):
         names = self._check_topics(topics)
         times: dict[str, list[npt.NDArray[np.int64]]] = {t: [] for t in names}
         payloads: dict[str, list[bytes]] = {t: [] for t in names}
+        publish: dict[str, list[npt.NDArray[np.int64]] | None] = {t: [] for t in names}
+        sequence: dict[str, list[npt.NDArray[np.uint32]] | None] = {t: [] for t in names}
         for step in self.iter_batches(names):
             for batch in step.batches:
-                times[batch.topic].append(batch.log_time_ns)
+                t = batch.topic
+                times[t].append(batch.log_time_ns)
                 rows = batch.payloads
-                payloads[batch.topic].extend(
+                payloads[t].extend(
                     split_rows(rows) if isinstance(rows, np.ndarray) else [bytes(r) for r in rows]
                 )
+                pub, seq = publish[t], sequence[t]
+                publish[t] = None if pub is None or batch.publish_time_ns is None else pub
+                sequence[t] = None if seq is None or batch.sequence is None else seq
+                if publish[t] is not None and batch.publish_time_ns is not None:
+                    publish[t].append(batch.publish_time_ns)  # type: ignore[union-attr]
+                if sequence[t] is not None and batch.sequence is not None:
+                    sequence[t].append(batch.sequence)  # type: ignore[union-attr]
         out = {}
         for topic in names:
             log = np.concatenate(times[topic]) if times[topic] else np.zeros(0, np.int64)
-            merged = order_by_time(log, payloads[topic])
+            order = np.argsort(log, kind="stable")
+            rows_in = payloads[topic]
+            pubs, seqs = publish[topic], sequence[topic]
             out[topic] = RawMessages(
-                topic, self.topics[topic].msgtype, merged.log_time_ns, merged.payloads
+                topic,
+                self.topics[topic].msgtype,
+                log[order],
+                [rows_in[i] for i in order.tolist()],
+                np.concatenate(pubs)[order] if pubs else None,
+                np.concatenate(seqs)[order] if seqs else None,
             )
         return out
 
@@ -393,14 +418,7 @@ class BagReader(Closing):
             self._found_damage.append(damage)
             return ()
         records = loaded.records
-        out = []
-        for cid in sorted(cids & set(records.messages)):
-            s = records.messages[cid]
-            if len(s):
-                out.append(
-                    MessageBatch(entry.channels[cid].topic, s.log_time_ns, records.payloads(cid))
-                )
-        return tuple(out)
+        return _batches(entry, records, cids)
 
     def _loose_batches(
         self, entry: _File, f: Any, item: tuple[int, int, frozenset[int]], cids: set[int]
@@ -414,13 +432,7 @@ class BagReader(Closing):
             records = chunk_records(data)
         except RecordError:
             return ()  # the walk at open parsed these; a file changed since
-        return tuple(
-            MessageBatch(
-                entry.channels[cid].topic, records.messages[cid].log_time_ns, records.payloads(cid)
-            )
-            for cid in sorted(cids & set(records.messages))
-            if cid in entry.channels
-        )
+        return _batches(entry, records, cids)
 
     # --- rosbags storage ------------------------------------------------------------------
 
@@ -481,6 +493,24 @@ class BagReader(Closing):
             yield _rosbags_step(times, rows, [*ended, *done])
         finally:
             reader.close()
+
+
+def _batches(entry: _File, records: ChunkRecords, cids: set[int]) -> tuple[MessageBatch, ...]:
+    """One batch per wanted channel with messages in ``records``."""
+    out = []
+    for cid in sorted(cids & set(records.messages)):
+        s = records.messages[cid]
+        if len(s) and cid in entry.channels:
+            out.append(
+                MessageBatch(
+                    entry.channels[cid].topic,
+                    s.log_time_ns,
+                    records.payloads(cid),
+                    records.publish_times(cid),
+                    records.sequences(cid),
+                )
+            )
+    return tuple(out)
 
 
 def _rosbags_step(

@@ -154,10 +154,7 @@ def repair_bag(path: str | Path) -> RepairReport:
                 sum(survey.channel_message_counts.values()),
                 survey.truncation or "clean record boundary",
             )
-        if survey.profile != "ros2" and (survey.profile or survey.complete):
-            # rosbag2 readers refuse another profile; an unreadable one was damaged.
-            reason = f"header profile {survey.profile!r} is not 'ros2'"
-            survey.damage.append(Damage(file, 8, 8, "records", reason, {}, {}))
+        _ros2_schema_damage(survey)
         if _intact(survey):
             damage: tuple[Damage, ...] = ()
             _count_intact(survey, state)
@@ -197,9 +194,37 @@ def repair_bag(path: str | Path) -> RepairReport:
     )
 
 
+# Schema encodings of the ros2 profile (and the ones rosbag2 readers take besides).
+ROS2_SCHEMA_ENCODINGS = ("ros2msg", "ros2idl", "omgidl", "")
+
+
+def _ros2_schema_damage(survey: McapSurvey) -> None:
+    """Under the ``ros2`` profile, a schema of another encoding is a damaged record.
+
+    The profile gives every schema a ROS 2 encoding, and rosbag2 readers stop at any other;
+    a Schema record carries no CRC, so an encoding name that is not one of them is taken
+    for damage (the schema is dropped, and its channels are linked as a lost schema's
+    are). Under any other profile every encoding name is valid.
+    """
+    if survey.profile != "ros2":
+        return
+    for sid, schema in sorted(survey.schemas.items()):
+        if schema.encoding not in ROS2_SCHEMA_ENCODINGS:
+            reason = (
+                f"schema {sid} ({schema.name}): encoding {schema.encoding!r} under the ros2 "
+                f"profile (allowed: {', '.join(repr(e) for e in ROS2_SCHEMA_ENCODINGS)})"
+            )
+            survey.damage.append(Damage(survey.path, 0, 0, "records", reason, {}, {}))
+            del survey.schemas[sid]
+
+
 def _intact(survey: McapSurvey) -> bool:
-    """Complete, nothing damaged, and indexed by a summary that checks."""
-    return survey.complete and not survey.damage and not survey.summary_problem
+    """Complete and nothing damaged: such a file reads in full and is never rewritten.
+
+    A summary is optional in MCAP (so are its statistics and chunk indexes), and so is
+    the ``ros2`` profile: neither makes a file damaged.
+    """
+    return survey.complete and not survey.damage
 
 
 def _count_intact(survey: McapSurvey, state: _FileState) -> None:
