@@ -180,6 +180,7 @@ def allan_bag(
         one_axis = config is not None and not config.three_axes
         axis_name = axis or (config.sensitive_axis if config is not None and one_axis else "x")
         index = AXES.index(axis_name)
+        reader.require_encoding([name], "cberb allan")
         counts = {t: i.message_count for t, i in reader.topics.items()}
         n_rate = counts[name]
         cmd_topic = gyro.truth(counts) if gyro is not None else None
@@ -203,6 +204,7 @@ def allan_bag(
         acc = AllanAccumulator(n_rate)
         period = PeriodAccumulator()
         samples, first, last = 0, None, None
+        reader.require_encoding([r.topic for r in roles.values()], "cberb allan")
         aligner = StampAligner(roles, "rate", block_samples)
 
         def take(block: dict[str, Columns]) -> None:

@@ -52,6 +52,7 @@ class TopicInfo:
     message_count: int
     offered_qos_profiles: tuple[QosProfile, ...] = ()
     type_description_hash: str = ""
+    serialization_format: str = "cdr"  # the message encoding; any other is read as bytes
 
 
 @dataclass(frozen=True)
@@ -279,6 +280,23 @@ class BagReader(Closing):
                 msg = f"{entry.path}: cannot read: {exc.strerror or exc}"
                 raise BagError(msg) from None
 
+    def require_encoding(
+        self, topics: Collection[str], command: str, encoding: str = "cdr"
+    ) -> None:
+        """Refuse, in one line, a topic that ``command`` needs decoded but is not ``encoding``.
+
+        Raises:
+            BagError: The first such topic, with its encoding.
+        """
+        for t in topics:
+            found = self.topics[t].serialization_format
+            if found != encoding:
+                msg = (
+                    f"{self.path}: {command} decodes {encoding} messages; topic {t} has "
+                    f"message encoding {found!r}"
+                )
+                raise BagError(msg)
+
     def read_custom_data(self) -> dict[str, str]:
         """``custom_data`` of metadata.yaml (or of the MCAP ``rosbag2`` metadata record)."""
         if self._info is not None:
@@ -372,7 +390,12 @@ class BagReader(Closing):
             if name in declared:
                 d = declared[name]
                 topics[name] = TopicInfo(
-                    name, d.msgtype, count, d.offered_qos_profiles, d.type_description_hash
+                    name,
+                    d.msgtype,
+                    count,
+                    d.offered_qos_profiles,
+                    d.type_description_hash,
+                    found[name].message_encoding if name in found else d.serialization_format,
                 )
             else:
                 ch = found[name]
@@ -381,7 +404,12 @@ class BagReader(Closing):
                 except BagError:
                     qos = ()
                 topics[name] = TopicInfo(
-                    name, ch.schema_name, count, qos, ch.metadata.get("topic_type_hash", "")
+                    name,
+                    ch.schema_name,
+                    count,
+                    qos,
+                    ch.metadata.get("topic_type_hash", ""),
+                    ch.message_encoding,
                 )
         return topics
 
@@ -460,6 +488,7 @@ class BagReader(Closing):
                     info.msgcount,
                     d.offered_qos_profiles if d else (),
                     d.type_description_hash if d else "",
+                    d.serialization_format if d else "cdr",
                 )
         finally:
             reader.close()

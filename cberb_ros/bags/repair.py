@@ -114,7 +114,8 @@ class RepairReport:
 class _FileState:
     path: Path
     counts: dict[str, int] = field(default_factory=lambda: defaultdict(int))
-    channels: dict[str, tuple[str, Mapping[str, str]]] = field(default_factory=dict)
+    # Per topic: schema name, channel metadata, message encoding.
+    channels: dict[str, tuple[str, Mapping[str, str], str]] = field(default_factory=dict)
     start_ns: int | None = None
     end_ns: int | None = None
     custom_data: dict[str, str] | None = None
@@ -170,7 +171,10 @@ def repair_bag(path: str | Path) -> RepairReport:
         )
     metadata = _rebuild_metadata(old, states)
     if not problem and old is not None and not _same_content(old, metadata):
-        problem = f"{bag / METADATA_FILE}: its topics, counts or files disagree with the files"
+        problem = (
+            f"{bag / METADATA_FILE}: its topics, types, encodings, QoS, counts or files "
+            "disagree with the files"
+        )
     # Originals are replaced only once every rewritten file is complete on disk.
     rewritten: list[Path] = []
     damaged: list[Path] = []
@@ -182,7 +186,8 @@ def repair_bag(path: str | Path) -> RepairReport:
         os.replace(tmp, file)
         rewritten.append(file)
         damaged.append(target)
-    write_metadata(bag, metadata)
+    if problem or rewritten:
+        write_metadata(bag, metadata)  # else it says what the files hold: left as it is
     return RepairReport(
         path=bag,
         messages_per_topic={t.name: t.message_count for t in metadata.topics},
@@ -230,7 +235,11 @@ def _intact(survey: McapSurvey) -> bool:
 def _count_intact(survey: McapSurvey, state: _FileState) -> None:
     for ch in survey.channels.values():
         schema = survey.schemas.get(ch.schema_id)
-        state.channels[ch.topic] = (schema.name if schema else "", dict(ch.metadata))
+        state.channels[ch.topic] = (
+            schema.name if schema else "",
+            dict(ch.metadata),
+            ch.message_encoding,
+        )
         state.counts[ch.topic] += 0
     for c in survey.chunks:
         for cid, n in (c.counts or {}).items():
@@ -373,7 +382,7 @@ def _rewrite(
         writer.add_channel(ch.topic, ch.message_encoding, schema_id, meta, channel_id=cid)
         known[cid] = ch.topic
         schema = survey.schemas.get(schema_id)
-        state.channels[ch.topic] = (schema.name if schema else "", meta)
+        state.channels[ch.topic] = (schema.name if schema else "", meta, ch.message_encoding)
         state.counts[ch.topic] += 0
     items: list[ChunkEntry | tuple[int, int]] = [*survey.chunks, *survey.loose]
     items.sort(key=lambda it: it.offset if isinstance(it, ChunkEntry) else it[0])
@@ -540,14 +549,22 @@ def _same_content(old: Mapping[str, Any], new: BagMetadata) -> bool:
     except (TypeError, ValueError, AttributeError):
         return False
     new_topics = {t.name: (t.msgtype, t.message_count) for t in new.topics}
-    return old_topics == new_topics and old_files == list(new.relative_file_paths)
+    if old_topics != new_topics or old_files != list(new.relative_file_paths):
+        return False
+    # What rosbag2 readers match a file's channels by: the encoding and the QoS.
+    old_match = {
+        t.name: (t.serialization_format, t.offered_qos_profiles) for t in topics_from_dict(old)
+    }
+    return old_match == {
+        t.name: (t.serialization_format, t.offered_qos_profiles) for t in new.topics
+    }
 
 
 def _rebuild_metadata(old: Mapping[str, Any] | None, states: list[_FileState]) -> BagMetadata:
     """metadata.yaml from the files' contents, keeping what the old one knew."""
     declared = {t.name: t for t in topics_from_dict(old)} if old else {}
     counts: dict[str, int] = dict.fromkeys(declared, 0)
-    seen: dict[str, tuple[str, Mapping[str, str]]] = {}
+    seen: dict[str, tuple[str, Mapping[str, str], str]] = {}
     for state in states:
         for topic, n in state.counts.items():
             counts[topic] = counts.get(topic, 0) + n
@@ -555,18 +572,21 @@ def _rebuild_metadata(old: Mapping[str, Any] | None, states: list[_FileState]) -
             seen.setdefault(topic, channel)
     topics = []
     for name, count in counts.items():
-        schema_name, meta = seen.get(name, ("", {}))
+        schema_name, meta, encoding = seen.get(name, ("", {}, "cdr"))
         try:
             qos = parse_qos(meta.get("offered_qos_profiles", ""))
         except BagError:
             qos = ()
         text = meta.get("offered_qos_profiles", "") if qos else ""
         if name in declared:
-            # The files' QoS and type win: rosbag2 readers match channels to topics by them,
-            # literally, so the channel's own spelling goes into metadata.yaml.
+            # The files' QoS, encoding and type win: rosbag2 readers match channels to
+            # topics by them, literally, so the channel's own spelling goes into
+            # metadata.yaml, and a channel without QoS metadata gets none there either.
             record = declared[name]
-            if qos:
-                record = dataclasses.replace(record, offered_qos_profiles=qos, qos_yaml=text)
+            if name in seen:
+                record = dataclasses.replace(
+                    record, offered_qos_profiles=qos, qos_yaml=text, serialization_format=encoding
+                )
             if schema_name and schema_name != record.msgtype:
                 record = dataclasses.replace(record, msgtype=schema_name)
             topics.append(dataclasses.replace(record, message_count=count))
@@ -577,6 +597,7 @@ def _rebuild_metadata(old: Mapping[str, Any] | None, states: list[_FileState]) -
                     schema_name,
                     qos,
                     meta.get("topic_type_hash", ""),
+                    serialization_format=encoding,
                     message_count=count,
                     qos_yaml=text,
                 )

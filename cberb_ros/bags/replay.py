@@ -495,6 +495,7 @@ def replay_bag(
         counts = {name: info.message_count for name, info in reader.topics.items()}
         gyro = find_gyro_topics(reader.topics, topics, str(reader.path), axis=axis)
         freq_topic = gyro.frequencies
+        reader.require_encoding([freq_topic], "cberb replay")
         if counts[freq_topic] == 0 and not reader.truncated:
             msg = f"{reader.path}: {freq_topic} has no messages"
             raise BagError(msg)
@@ -531,7 +532,8 @@ def replay_bag(
             ("est", RATE_ESTIMATE, gyro.rate_estimate),
             ("imu", IMU_DATA_RAW, gyro.imu),
         ):
-            if found is not None:
+            # Optional (the online side of the comparison): left out unless it is CDR.
+            if found is not None and reader.topics[found].serialization_format == "cdr":
                 roles[role] = Role(found, imu_rate_decoder(index))
                 online_roles[role] = canonical
         if mode == "topic" and truth is not None:
@@ -552,6 +554,7 @@ def replay_bag(
             allan=allan,
             op=op,
         )
+        reader.require_encoding([r.topic for r in roles.values()], "cberb replay")
         aligner = StampAligner(roles, "freq", block_samples)
         for step in reader.iter_batches([r.topic for r in roles.values()]):
             for block in aligner.feed(step):
