@@ -37,6 +37,7 @@ from cberb_ros.bags.metadata import (
     topics_from_dict,
 )
 from cberb_ros.bags.payloads import Payloads
+from cberb_ros.bags.sqlite_storage import SqliteBag
 
 # Messages per step when a storage gives no chunks of its own (sqlite3 through rosbags).
 ROSBAGS_BATCH = 65_536
@@ -151,10 +152,17 @@ class BagReader(Closing):
         self.metadata_problem = ""
         self.storage = "mcap"
         self._rosbags = False
+        self._sqlite: SqliteBag | None = None
         files = self._resolve_files()
         self._files: list[_File] = []
         self._found_damage: list[Damage] = []
         self.topics: dict[str, TopicInfo]
+        if self._rosbags and self.storage == "sqlite3" and not self._compressed:
+            self._sqlite = SqliteBag(files)
+            self._rosbags = False
+            self._paths = files
+            self.topics = self._topics_from_sqlite(self._sqlite)
+            return
         if self._rosbags:
             self.topics = self._topics_from_rosbags()
             self._paths = files
@@ -177,6 +185,7 @@ class BagReader(Closing):
         self.topics = self._topics_from_files()
 
     truncations: tuple[Truncation, ...] = ()
+    _compressed = False
 
     @property
     def files(self) -> tuple[Path, ...]:
@@ -256,6 +265,9 @@ class BagReader(Closing):
         names = self._check_topics(topics)
         if self._rosbags:
             yield from self._iter_rosbags(names)
+            return
+        if self._sqlite is not None:
+            yield from self._iter_sqlite(self._sqlite, names)
             return
         wanted = set(names)
         last = self._last_steps(wanted)
@@ -364,7 +376,8 @@ class BagReader(Closing):
             raise BagError(msg)
         self.storage = str(storage)
         mode = str(self._info.get("compression_mode") or "").lower()
-        self._rosbags = storage != "mcap" or mode not in ("", "none")
+        self._compressed = mode not in ("", "none")
+        self._rosbags = storage != "mcap" or self._compressed
         names = self._info.get("relative_file_paths") or []
         files = [self.path / PurePath(str(n)).name for n in names]
         if missing := [str(f) for f in files if not f.exists()]:
@@ -461,6 +474,38 @@ class BagReader(Closing):
         except RecordError:
             return ()  # the walk at open parsed these; a file changed since
         return _batches(entry, records, cids)
+
+    # --- sqlite3 storage, read from its tables ------------------------------------------------
+
+    def _topics_from_sqlite(self, bag: SqliteBag) -> dict[str, TopicInfo]:
+        """Topics as the files hold them; metadata.yaml's QoS only where a file has none."""
+        declared = {t.name: t for t in topics_from_dict(self._info)} if self._info else {}
+        topics = {}
+        for name, t in bag.topics.items():
+            try:
+                qos = parse_qos(t.offered_qos_profiles) if t.offered_qos_profiles else ()
+            except BagError:
+                qos = ()
+            d = declared.get(name)
+            topics[name] = TopicInfo(
+                name,
+                t.msgtype,
+                t.message_count,
+                qos or (d.offered_qos_profiles if d else ()),
+                t.type_description_hash or (d.type_description_hash if d else ""),
+                t.serialization_format,
+            )
+        return topics
+
+    def _iter_sqlite(self, bag: SqliteBag, names: list[str]) -> Iterator[ReadStep]:
+        left = {t: self.topics[t].message_count for t in names}
+        if ended := tuple(t for t, n in left.items() if n == 0):
+            yield ReadStep((), ended)
+        for topic, times, rows in bag.iter_rows(names):
+            left[topic] -= len(times)
+            merged = order_by_time(np.array(times, np.int64), rows)
+            batch = MessageBatch(topic, merged.log_time_ns, merged.payloads)
+            yield ReadStep((batch,), (topic,) if left[topic] == 0 else ())
 
     # --- rosbags storage ------------------------------------------------------------------
 

@@ -138,6 +138,13 @@ def repair_bag(path: str | Path) -> RepairReport:
         msg = f"{bag}: not a bag directory"
         raise BagError(msg)
     old, problem = _old_metadata(bag)
+    storage = old.get("storage_identifier") if old is not None else None
+    if storage == "sqlite3" or (
+        old is None and list(bag.glob("*.db3")) and not list(bag.glob("*.mcap"))
+    ):
+        from cberb_ros.bags.repair_sqlite import repair_sqlite_bag
+
+        return repair_sqlite_bag(bag, old, problem)
     files = _storage_files(bag, old)
     declared = {t.name: t for t in topics_from_dict(old)} if old else {}
     states: list[_FileState] = []
@@ -170,7 +177,7 @@ def repair_bag(path: str | Path) -> RepairReport:
             FileRepair(file, not _intact(survey), damage, truncation, dict(state.counts))
         )
     metadata = _rebuild_metadata(old, states)
-    if not problem and old is not None and not _same_content(old, metadata):
+    if not problem and old is not None and not same_content(old, metadata):
         problem = (
             f"{bag / METADATA_FILE}: its topics, types, encodings, QoS, counts or files "
             "disagree with the files"
@@ -181,7 +188,7 @@ def repair_bag(path: str | Path) -> RepairReport:
     for file, tmp, writer in pending:
         writer.add_metadata("rosbag2", {"serialized_metadata": metadata.to_yaml(top_level=False)})
         writer.finish()
-        target = _free_name(file.with_name(file.name + ".damaged"))
+        target = free_name(file.with_name(file.name + ".damaged"))
         os.replace(file, target)
         os.replace(tmp, file)
         rewritten.append(file)
@@ -511,7 +518,7 @@ def _storage_files(bag: Path, old: Mapping[str, Any] | None) -> list[Path]:
     if old is not None and old.get("storage_identifier") not in (None, "mcap"):
         msg = (
             f"{bag}: storage {old.get('storage_identifier')!r}; bag-repair repairs MCAP "
-            "storage only"
+            "and sqlite3 storage only"
         )
         raise BagError(msg)
     listed = [bag / PurePath(str(n)).name for n in (old or {}).get("relative_file_paths") or []]
@@ -523,7 +530,7 @@ def _storage_files(bag: Path, old: Mapping[str, Any] | None) -> list[Path]:
     return files
 
 
-def _free_name(path: Path) -> Path:
+def free_name(path: Path) -> Path:
     candidate, n = path, 1
     while candidate.exists():
         candidate = path.with_name(f"{path.name}.{n}")
@@ -541,7 +548,7 @@ def _custom_from_records(records: Mapping[str, Mapping[str, str]]) -> dict[str, 
     return {str(k): str(v) for k, v in custom.items()} if isinstance(custom, dict) else None
 
 
-def _same_content(old: Mapping[str, Any], new: BagMetadata) -> bool:
+def same_content(old: Mapping[str, Any], new: BagMetadata) -> bool:
     """Whether the old metadata.yaml says what the rebuilt one says (files, topics, counts)."""
     try:
         old_topics = {t.name: (t.msgtype, t.message_count) for t in topics_from_dict(old)}
