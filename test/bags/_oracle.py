@@ -44,6 +44,9 @@ class FileMap:
     summary: tuple[int, int] = (0, 0)  # summary section through the closing magic
     header_body: tuple[int, int] = (0, 0)  # the header record's strings (no CRC, no copy)
     metadata_bodies: list[tuple[int, int]] = field(default_factory=list)  # likewise
+    # The id fields of top-level Schema and Channel records: changed, the record defines
+    # another id that nothing uses (valid MCAP), while the summary keeps the original.
+    definition_ids: list[tuple[int, int]] = field(default_factory=list)
 
 
 def _chunk_messages(data: bytes, p: int, end: int) -> tuple[list, list, list, int, int] | None:
@@ -109,11 +112,13 @@ def map_file(path: Path) -> FileMap:
             (sid,) = struct.unpack_from("<H", data, p + 9)
             if not in_summary:
                 out.schema_copies[sid].append((p, end))
+                out.definition_ids.append((p + 9, p + 11))
         elif op == 0x04:
             cid, sid = struct.unpack_from("<HH", data, p + 9)
             out.channel_schema[cid] = sid
             if not in_summary:
                 out.channel_copies[cid].append((p, end))
+                out.definition_ids.append((p + 9, p + 11))
         elif op == 0x06:
             got = _chunk_messages(data, p, end)
             assert got is not None
@@ -197,6 +202,7 @@ def expect(fmap: FileMap, changed: set[int], cut: int, damaged: bytes) -> Expect
     # records' text and (when the summary is gone) the schemas and channels can change
     # unnoticed; so can a compressed chunk whose records decompress as they were.
     silent = [fmap.header_body, *fmap.metadata_bodies] + ([] if summary_ok else defs)
+    silent += fmap.definition_ids
     # A change inside a compressed chunk that leaves its output (and so its CRC) as it was.
     silent += [(c.data_start, c.end) for c in fmap.chunks if still_checks(damaged, c)]
     hidden = all(any(lo <= b < hi for lo, hi in silent) for b in changed)

@@ -12,6 +12,7 @@ messages, and no command may end in a traceback. ``make soak`` runs many more ca
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import struct
 from pathlib import Path
@@ -22,11 +23,11 @@ import pytest
 import yaml
 from _foreign import write_ros2_mcap
 from _oracle import FileMap, expect, map_file
-from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import HealthCheck, Phase, example, given, seed, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
-from rosbags.rosbag2 import Reader
+from rosbags.rosbag2 import Reader, ReaderError
 
 from cberb_ros import cli
 from cberb_ros.bags import BagReader
@@ -36,14 +37,18 @@ from cberb_ros.interfaces import GYRO_TOPICS, MODAL_FREQUENCIES
 from cberb_ros.sensor import RateProfile
 
 # No shrinking: a case takes a quarter of a second, and the failing damage as drawn is
-# readable enough (offsets, lengths, the cut).
+# readable enough (offsets, lengths, the cut). Hypothesis prints the failing case and the
+# blob that replays it (@reproduce_failure); the soak draws from a fixed seed, so a failure
+# replays with the same CBERB_SOAK_SEED (another seed draws other cases).
 SHORT = settings(
     max_examples=60,
     deadline=None,
     phases=[Phase.explicit, Phase.reuse, Phase.generate],
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+    print_blob=True,
 )
 LONG = settings(SHORT, max_examples=1500)
+SOAK_SEED = int(os.environ.get("CBERB_SOAK_SEED", "19"))
 CONFIG = GyroConfig(profile=RateProfile("sine", 2.0, 1.0), publish_rate=200.0, seed=9)
 
 
@@ -178,8 +183,15 @@ def check_repair(
     assert want.must <= got_set, f"{len(want.must - got_set)} intact messages lost"
     assert got_set <= want.may, f"{len(got_set - want.may)} messages that fail a CRC passed on"
     assert report["message_count"] == len(got)
-    with Reader(bag) as reader:
-        theirs = sorted((c.topic, t, bytes(d)) for c, t, d in reader.messages())
+    try:
+        with Reader(bag) as reader:
+            theirs = sorted((c.topic, t, bytes(d)) for c, t, d in reader.messages())
+    except (ReaderError, KeyError):
+        # A schema or channel record that damage turned into another valid one (an
+        # encoding name, where nothing holds a copy to compare): valid MCAP, kept as it
+        # reads, but rosbags takes CDR with ROS 2 schemas only.
+        assert want.definitions_touched
+        return _repair_again(bag, report, len(got), capsys)
     assert len(theirs) == len(got)
     if not want.definitions_touched:
         ours = sorted((fmap.channel_topic[c], t, d) for c, t, d in got)
@@ -188,8 +200,13 @@ def check_repair(
     assert len(files) == 1 and files[0]["file"].endswith(ref["file"])
     if want.detectable and (changed or cut < len(ref["data"])):
         assert report["was_damaged"]
+    return _repair_again(bag, report, len(got), capsys)
+
+
+def _repair_again(bag: Path, report: dict[str, Any], n: int, capsys: Any) -> dict[str, Any]:
+    """Repairing a repaired bag changes nothing."""
     again = json.loads(_run(capsys, "bag-repair", str(bag), "--json")[1])
-    assert not again["was_damaged"] and again["message_count"] == len(got)
+    assert not again["was_damaged"] and again["message_count"] == n
     return report
 
 
@@ -367,9 +384,16 @@ SIZE = 420_000  # about the size of both references; offsets wrap around the rea
 FULL = 10**9  # a cut beyond the end: the whole file
 
 
+# A make soak failure: byte 53 is the first schema record's id (in another version's file,
+# the header's library string); no CRC covers either. Flipped, the schema record defines
+# an id nothing uses, which is valid MCAP: nothing to detect, nothing lost.
+UNDETECTABLE = {"flips": [(53, 3), (5, 0), (5, 0)], "blocks": [], "meta": "keep", "seed": 0}
+
+
 @pytest.mark.parametrize("name", ["ours", "rosbag2-zstd"])
 @SHORT
 @given(damage=damages(SIZE))
+@example(damage={**UNDETECTABLE, "cut": 10**9})
 def test_random_damage(
     name: str,
     damage: dict[str, Any],
@@ -384,6 +408,7 @@ def test_random_damage(
 @pytest.mark.timeout(3600)  # 1500 cases of a quarter of a second each
 @pytest.mark.parametrize("name", ["ours", "rosbag2-zstd"])
 @LONG
+@seed(SOAK_SEED)
 @given(damage=damages(SIZE))
 def test_random_damage_long(
     name: str,
