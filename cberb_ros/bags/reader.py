@@ -26,7 +26,7 @@ import yaml
 from cberb_ros.bags.cdr import split_rows
 from cberb_ros.bags.errors import BagError
 from cberb_ros.bags.lifecycle import Closing
-from cberb_ros.bags.mcap_chunks import RecordError, chunk_records
+from cberb_ros.bags.mcap_chunks import ChunkRecords, RecordError, chunk_records
 from cberb_ros.bags.mcap_records import Damage, McapChannel, channels_from, order_by_time
 from cberb_ros.bags.mcap_survey import ChunkEntry, McapSurvey, lost_counts, open_mcap, read_chunk
 from cberb_ros.bags.metadata import (
@@ -37,6 +37,7 @@ from cberb_ros.bags.metadata import (
     topics_from_dict,
 )
 from cberb_ros.bags.payloads import Payloads
+from cberb_ros.bags.sqlite_storage import SqliteBag
 
 # Messages per step when a storage gives no chunks of its own (sqlite3 through rosbags).
 ROSBAGS_BATCH = 65_536
@@ -52,6 +53,7 @@ class TopicInfo:
     message_count: int
     offered_qos_profiles: tuple[QosProfile, ...] = ()
     type_description_hash: str = ""
+    serialization_format: str = "cdr"  # the message encoding; any other is read as bytes
 
 
 @dataclass(frozen=True)
@@ -75,12 +77,18 @@ class Truncation:
 
 @dataclass(frozen=True, eq=False)
 class RawMessages:
-    """Serialised messages of one topic, ordered by log time."""
+    """Serialised messages of one topic, ordered by log time (ties in file order).
+
+    ``publish_time_ns`` and ``sequence`` are the MCAP records' fields (None where the
+    storage keeps none: sqlite3).
+    """
 
     topic: str
     msgtype: str
     log_time_ns: npt.NDArray[np.int64]
     payloads: list[bytes]
+    publish_time_ns: npt.NDArray[np.int64] | None = None
+    sequence: npt.NDArray[np.uint32] | None = None
 
     def __len__(self) -> int:
         """Number of messages."""
@@ -98,6 +106,8 @@ class MessageBatch:
     topic: str
     log_time_ns: npt.NDArray[np.int64]
     payloads: Payloads
+    publish_time_ns: npt.NDArray[np.int64] | None = None
+    sequence: npt.NDArray[np.uint32] | None = None
 
     def __len__(self) -> int:
         """Number of messages."""
@@ -142,10 +152,17 @@ class BagReader(Closing):
         self.metadata_problem = ""
         self.storage = "mcap"
         self._rosbags = False
+        self._sqlite: SqliteBag | None = None
         files = self._resolve_files()
         self._files: list[_File] = []
         self._found_damage: list[Damage] = []
         self.topics: dict[str, TopicInfo]
+        if self._rosbags and self.storage == "sqlite3" and not self._compressed:
+            self._sqlite = SqliteBag(files)
+            self._rosbags = False
+            self._paths = files
+            self.topics = self._topics_from_sqlite(self._sqlite)
+            return
         if self._rosbags:
             self.topics = self._topics_from_rosbags()
             self._paths = files
@@ -168,6 +185,7 @@ class BagReader(Closing):
         self.topics = self._topics_from_files()
 
     truncations: tuple[Truncation, ...] = ()
+    _compressed = False
 
     @property
     def files(self) -> tuple[Path, ...]:
@@ -203,19 +221,36 @@ class BagReader(Closing):
         names = self._check_topics(topics)
         times: dict[str, list[npt.NDArray[np.int64]]] = {t: [] for t in names}
         payloads: dict[str, list[bytes]] = {t: [] for t in names}
+        publish: dict[str, list[npt.NDArray[np.int64]] | None] = {t: [] for t in names}
+        sequence: dict[str, list[npt.NDArray[np.uint32]] | None] = {t: [] for t in names}
         for step in self.iter_batches(names):
             for batch in step.batches:
-                times[batch.topic].append(batch.log_time_ns)
+                t = batch.topic
+                times[t].append(batch.log_time_ns)
                 rows = batch.payloads
-                payloads[batch.topic].extend(
+                payloads[t].extend(
                     split_rows(rows) if isinstance(rows, np.ndarray) else [bytes(r) for r in rows]
                 )
+                pub, seq = publish[t], sequence[t]
+                publish[t] = None if pub is None or batch.publish_time_ns is None else pub
+                sequence[t] = None if seq is None or batch.sequence is None else seq
+                if publish[t] is not None and batch.publish_time_ns is not None:
+                    publish[t].append(batch.publish_time_ns)  # type: ignore[union-attr]
+                if sequence[t] is not None and batch.sequence is not None:
+                    sequence[t].append(batch.sequence)  # type: ignore[union-attr]
         out = {}
         for topic in names:
             log = np.concatenate(times[topic]) if times[topic] else np.zeros(0, np.int64)
-            merged = order_by_time(log, payloads[topic])
+            order = np.argsort(log, kind="stable")
+            rows_in = payloads[topic]
+            pubs, seqs = publish[topic], sequence[topic]
             out[topic] = RawMessages(
-                topic, self.topics[topic].msgtype, merged.log_time_ns, merged.payloads
+                topic,
+                self.topics[topic].msgtype,
+                log[order],
+                [rows_in[i] for i in order.tolist()],
+                np.concatenate(pubs)[order] if pubs else None,
+                np.concatenate(seqs)[order] if seqs else None,
             )
         return out
 
@@ -230,6 +265,9 @@ class BagReader(Closing):
         names = self._check_topics(topics)
         if self._rosbags:
             yield from self._iter_rosbags(names)
+            return
+        if self._sqlite is not None:
+            yield from self._iter_sqlite(self._sqlite, names)
             return
         wanted = set(names)
         last = self._last_steps(wanted)
@@ -253,6 +291,23 @@ class BagReader(Closing):
             except OSError as exc:
                 msg = f"{entry.path}: cannot read: {exc.strerror or exc}"
                 raise BagError(msg) from None
+
+    def require_encoding(
+        self, topics: Collection[str], command: str, encoding: str = "cdr"
+    ) -> None:
+        """Refuse, in one line, a topic that ``command`` needs decoded but is not ``encoding``.
+
+        Raises:
+            BagError: The first such topic, with its encoding.
+        """
+        for t in topics:
+            found = self.topics[t].serialization_format
+            if found != encoding:
+                msg = (
+                    f"{self.path}: {command} decodes {encoding} messages; topic {t} has "
+                    f"message encoding {found!r}"
+                )
+                raise BagError(msg)
 
     def read_custom_data(self) -> dict[str, str]:
         """``custom_data`` of metadata.yaml (or of the MCAP ``rosbag2`` metadata record)."""
@@ -321,7 +376,8 @@ class BagReader(Closing):
             raise BagError(msg)
         self.storage = str(storage)
         mode = str(self._info.get("compression_mode") or "").lower()
-        self._rosbags = storage != "mcap" or mode not in ("", "none")
+        self._compressed = mode not in ("", "none")
+        self._rosbags = storage != "mcap" or self._compressed
         names = self._info.get("relative_file_paths") or []
         files = [self.path / PurePath(str(n)).name for n in names]
         if missing := [str(f) for f in files if not f.exists()]:
@@ -347,7 +403,12 @@ class BagReader(Closing):
             if name in declared:
                 d = declared[name]
                 topics[name] = TopicInfo(
-                    name, d.msgtype, count, d.offered_qos_profiles, d.type_description_hash
+                    name,
+                    d.msgtype,
+                    count,
+                    d.offered_qos_profiles,
+                    d.type_description_hash,
+                    found[name].message_encoding if name in found else d.serialization_format,
                 )
             else:
                 ch = found[name]
@@ -356,7 +417,12 @@ class BagReader(Closing):
                 except BagError:
                     qos = ()
                 topics[name] = TopicInfo(
-                    name, ch.schema_name, count, qos, ch.metadata.get("topic_type_hash", "")
+                    name,
+                    ch.schema_name,
+                    count,
+                    qos,
+                    ch.metadata.get("topic_type_hash", ""),
+                    ch.message_encoding,
                 )
         return topics
 
@@ -393,14 +459,7 @@ class BagReader(Closing):
             self._found_damage.append(damage)
             return ()
         records = loaded.records
-        out = []
-        for cid in sorted(cids & set(records.messages)):
-            s = records.messages[cid]
-            if len(s):
-                out.append(
-                    MessageBatch(entry.channels[cid].topic, s.log_time_ns, records.payloads(cid))
-                )
-        return tuple(out)
+        return _batches(entry, records, cids)
 
     def _loose_batches(
         self, entry: _File, f: Any, item: tuple[int, int, frozenset[int]], cids: set[int]
@@ -414,13 +473,39 @@ class BagReader(Closing):
             records = chunk_records(data)
         except RecordError:
             return ()  # the walk at open parsed these; a file changed since
-        return tuple(
-            MessageBatch(
-                entry.channels[cid].topic, records.messages[cid].log_time_ns, records.payloads(cid)
+        return _batches(entry, records, cids)
+
+    # --- sqlite3 storage, read from its tables ------------------------------------------------
+
+    def _topics_from_sqlite(self, bag: SqliteBag) -> dict[str, TopicInfo]:
+        """Topics as the files hold them; metadata.yaml's QoS only where a file has none."""
+        declared = {t.name: t for t in topics_from_dict(self._info)} if self._info else {}
+        topics = {}
+        for name, t in bag.topics.items():
+            try:
+                qos = parse_qos(t.offered_qos_profiles) if t.offered_qos_profiles else ()
+            except BagError:
+                qos = ()
+            d = declared.get(name)
+            topics[name] = TopicInfo(
+                name,
+                t.msgtype,
+                t.message_count,
+                qos or (d.offered_qos_profiles if d else ()),
+                t.type_description_hash or (d.type_description_hash if d else ""),
+                t.serialization_format,
             )
-            for cid in sorted(cids & set(records.messages))
-            if cid in entry.channels
-        )
+        return topics
+
+    def _iter_sqlite(self, bag: SqliteBag, names: list[str]) -> Iterator[ReadStep]:
+        left = {t: self.topics[t].message_count for t in names}
+        if ended := tuple(t for t, n in left.items() if n == 0):
+            yield ReadStep((), ended)
+        for topic, times, rows in bag.iter_rows(names):
+            left[topic] -= len(times)
+            merged = order_by_time(np.array(times, np.int64), rows)
+            batch = MessageBatch(topic, merged.log_time_ns, merged.payloads)
+            yield ReadStep((batch,), (topic,) if left[topic] == 0 else ())
 
     # --- rosbags storage ------------------------------------------------------------------
 
@@ -448,6 +533,7 @@ class BagReader(Closing):
                     info.msgcount,
                     d.offered_qos_profiles if d else (),
                     d.type_description_hash if d else "",
+                    d.serialization_format if d else "cdr",
                 )
         finally:
             reader.close()
@@ -481,6 +567,24 @@ class BagReader(Closing):
             yield _rosbags_step(times, rows, [*ended, *done])
         finally:
             reader.close()
+
+
+def _batches(entry: _File, records: ChunkRecords, cids: set[int]) -> tuple[MessageBatch, ...]:
+    """One batch per wanted channel with messages in ``records``."""
+    out = []
+    for cid in sorted(cids & set(records.messages)):
+        s = records.messages[cid]
+        if len(s) and cid in entry.channels:
+            out.append(
+                MessageBatch(
+                    entry.channels[cid].topic,
+                    s.log_time_ns,
+                    records.payloads(cid),
+                    records.publish_times(cid),
+                    records.sequences(cid),
+                )
+            )
+    return tuple(out)
 
 
 def _rosbags_step(

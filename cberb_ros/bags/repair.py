@@ -114,7 +114,8 @@ class RepairReport:
 class _FileState:
     path: Path
     counts: dict[str, int] = field(default_factory=lambda: defaultdict(int))
-    channels: dict[str, tuple[str, Mapping[str, str]]] = field(default_factory=dict)
+    # Per topic: schema name, channel metadata, message encoding.
+    channels: dict[str, tuple[str, Mapping[str, str], str]] = field(default_factory=dict)
     start_ns: int | None = None
     end_ns: int | None = None
     custom_data: dict[str, str] | None = None
@@ -137,6 +138,13 @@ def repair_bag(path: str | Path) -> RepairReport:
         msg = f"{bag}: not a bag directory"
         raise BagError(msg)
     old, problem = _old_metadata(bag)
+    storage = old.get("storage_identifier") if old is not None else None
+    if storage == "sqlite3" or (
+        old is None and list(bag.glob("*.db3")) and not list(bag.glob("*.mcap"))
+    ):
+        from cberb_ros.bags.repair_sqlite import repair_sqlite_bag
+
+        return repair_sqlite_bag(bag, old, problem)
     files = _storage_files(bag, old)
     declared = {t.name: t for t in topics_from_dict(old)} if old else {}
     states: list[_FileState] = []
@@ -154,10 +162,7 @@ def repair_bag(path: str | Path) -> RepairReport:
                 sum(survey.channel_message_counts.values()),
                 survey.truncation or "clean record boundary",
             )
-        if survey.profile != "ros2" and (survey.profile or survey.complete):
-            # rosbag2 readers refuse another profile; an unreadable one was damaged.
-            reason = f"header profile {survey.profile!r} is not 'ros2'"
-            survey.damage.append(Damage(file, 8, 8, "records", reason, {}, {}))
+        _ros2_schema_damage(survey)
         if _intact(survey):
             damage: tuple[Damage, ...] = ()
             _count_intact(survey, state)
@@ -172,20 +177,24 @@ def repair_bag(path: str | Path) -> RepairReport:
             FileRepair(file, not _intact(survey), damage, truncation, dict(state.counts))
         )
     metadata = _rebuild_metadata(old, states)
-    if not problem and old is not None and not _same_content(old, metadata):
-        problem = f"{bag / METADATA_FILE}: its topics, counts or files disagree with the files"
+    if not problem and old is not None and not same_content(old, metadata):
+        problem = (
+            f"{bag / METADATA_FILE}: its topics, types, encodings, QoS, counts or files "
+            "disagree with the files"
+        )
     # Originals are replaced only once every rewritten file is complete on disk.
     rewritten: list[Path] = []
     damaged: list[Path] = []
     for file, tmp, writer in pending:
         writer.add_metadata("rosbag2", {"serialized_metadata": metadata.to_yaml(top_level=False)})
         writer.finish()
-        target = _free_name(file.with_name(file.name + ".damaged"))
+        target = free_name(file.with_name(file.name + ".damaged"))
         os.replace(file, target)
         os.replace(tmp, file)
         rewritten.append(file)
         damaged.append(target)
-    write_metadata(bag, metadata)
+    if problem or rewritten:
+        write_metadata(bag, metadata)  # else it says what the files hold: left as it is
     return RepairReport(
         path=bag,
         messages_per_topic={t.name: t.message_count for t in metadata.topics},
@@ -197,15 +206,47 @@ def repair_bag(path: str | Path) -> RepairReport:
     )
 
 
+# Schema encodings of the ros2 profile (and the ones rosbag2 readers take besides).
+ROS2_SCHEMA_ENCODINGS = ("ros2msg", "ros2idl", "omgidl", "")
+
+
+def _ros2_schema_damage(survey: McapSurvey) -> None:
+    """Under the ``ros2`` profile, a schema of another encoding is a damaged record.
+
+    The profile gives every schema a ROS 2 encoding, and rosbag2 readers stop at any other;
+    a Schema record carries no CRC, so an encoding name that is not one of them is taken
+    for damage (the schema is dropped, and its channels are linked as a lost schema's
+    are). Under any other profile every encoding name is valid.
+    """
+    if survey.profile != "ros2":
+        return
+    for sid, schema in sorted(survey.schemas.items()):
+        if schema.encoding not in ROS2_SCHEMA_ENCODINGS:
+            reason = (
+                f"schema {sid} ({schema.name}): encoding {schema.encoding!r} under the ros2 "
+                f"profile (allowed: {', '.join(repr(e) for e in ROS2_SCHEMA_ENCODINGS)})"
+            )
+            survey.damage.append(Damage(survey.path, 0, 0, "records", reason, {}, {}))
+            del survey.schemas[sid]
+
+
 def _intact(survey: McapSurvey) -> bool:
-    """Complete, nothing damaged, and indexed by a summary that checks."""
-    return survey.complete and not survey.damage and not survey.summary_problem
+    """Complete and nothing damaged: such a file reads in full and is never rewritten.
+
+    A summary is optional in MCAP (so are its statistics and chunk indexes), and so is
+    the ``ros2`` profile: neither makes a file damaged.
+    """
+    return survey.complete and not survey.damage
 
 
 def _count_intact(survey: McapSurvey, state: _FileState) -> None:
     for ch in survey.channels.values():
         schema = survey.schemas.get(ch.schema_id)
-        state.channels[ch.topic] = (schema.name if schema else "", dict(ch.metadata))
+        state.channels[ch.topic] = (
+            schema.name if schema else "",
+            dict(ch.metadata),
+            ch.message_encoding,
+        )
         state.counts[ch.topic] += 0
     for c in survey.chunks:
         for cid, n in (c.counts or {}).items():
@@ -348,7 +389,7 @@ def _rewrite(
         writer.add_channel(ch.topic, ch.message_encoding, schema_id, meta, channel_id=cid)
         known[cid] = ch.topic
         schema = survey.schemas.get(schema_id)
-        state.channels[ch.topic] = (schema.name if schema else "", meta)
+        state.channels[ch.topic] = (schema.name if schema else "", meta, ch.message_encoding)
         state.counts[ch.topic] += 0
     items: list[ChunkEntry | tuple[int, int]] = [*survey.chunks, *survey.loose]
     items.sort(key=lambda it: it.offset if isinstance(it, ChunkEntry) else it[0])
@@ -477,7 +518,7 @@ def _storage_files(bag: Path, old: Mapping[str, Any] | None) -> list[Path]:
     if old is not None and old.get("storage_identifier") not in (None, "mcap"):
         msg = (
             f"{bag}: storage {old.get('storage_identifier')!r}; bag-repair repairs MCAP "
-            "storage only"
+            "and sqlite3 storage only"
         )
         raise BagError(msg)
     listed = [bag / PurePath(str(n)).name for n in (old or {}).get("relative_file_paths") or []]
@@ -489,7 +530,7 @@ def _storage_files(bag: Path, old: Mapping[str, Any] | None) -> list[Path]:
     return files
 
 
-def _free_name(path: Path) -> Path:
+def free_name(path: Path) -> Path:
     candidate, n = path, 1
     while candidate.exists():
         candidate = path.with_name(f"{path.name}.{n}")
@@ -507,7 +548,7 @@ def _custom_from_records(records: Mapping[str, Mapping[str, str]]) -> dict[str, 
     return {str(k): str(v) for k, v in custom.items()} if isinstance(custom, dict) else None
 
 
-def _same_content(old: Mapping[str, Any], new: BagMetadata) -> bool:
+def same_content(old: Mapping[str, Any], new: BagMetadata) -> bool:
     """Whether the old metadata.yaml says what the rebuilt one says (files, topics, counts)."""
     try:
         old_topics = {t.name: (t.msgtype, t.message_count) for t in topics_from_dict(old)}
@@ -515,14 +556,22 @@ def _same_content(old: Mapping[str, Any], new: BagMetadata) -> bool:
     except (TypeError, ValueError, AttributeError):
         return False
     new_topics = {t.name: (t.msgtype, t.message_count) for t in new.topics}
-    return old_topics == new_topics and old_files == list(new.relative_file_paths)
+    if old_topics != new_topics or old_files != list(new.relative_file_paths):
+        return False
+    # What rosbag2 readers match a file's channels by: the encoding and the QoS.
+    old_match = {
+        t.name: (t.serialization_format, t.offered_qos_profiles) for t in topics_from_dict(old)
+    }
+    return old_match == {
+        t.name: (t.serialization_format, t.offered_qos_profiles) for t in new.topics
+    }
 
 
 def _rebuild_metadata(old: Mapping[str, Any] | None, states: list[_FileState]) -> BagMetadata:
     """metadata.yaml from the files' contents, keeping what the old one knew."""
     declared = {t.name: t for t in topics_from_dict(old)} if old else {}
     counts: dict[str, int] = dict.fromkeys(declared, 0)
-    seen: dict[str, tuple[str, Mapping[str, str]]] = {}
+    seen: dict[str, tuple[str, Mapping[str, str], str]] = {}
     for state in states:
         for topic, n in state.counts.items():
             counts[topic] = counts.get(topic, 0) + n
@@ -530,18 +579,21 @@ def _rebuild_metadata(old: Mapping[str, Any] | None, states: list[_FileState]) -
             seen.setdefault(topic, channel)
     topics = []
     for name, count in counts.items():
-        schema_name, meta = seen.get(name, ("", {}))
+        schema_name, meta, encoding = seen.get(name, ("", {}, "cdr"))
         try:
             qos = parse_qos(meta.get("offered_qos_profiles", ""))
         except BagError:
             qos = ()
         text = meta.get("offered_qos_profiles", "") if qos else ""
         if name in declared:
-            # The files' QoS and type win: rosbag2 readers match channels to topics by them,
-            # literally, so the channel's own spelling goes into metadata.yaml.
+            # The files' QoS, encoding and type win: rosbag2 readers match channels to
+            # topics by them, literally, so the channel's own spelling goes into
+            # metadata.yaml, and a channel without QoS metadata gets none there either.
             record = declared[name]
-            if qos:
-                record = dataclasses.replace(record, offered_qos_profiles=qos, qos_yaml=text)
+            if name in seen:
+                record = dataclasses.replace(
+                    record, offered_qos_profiles=qos, qos_yaml=text, serialization_format=encoding
+                )
             if schema_name and schema_name != record.msgtype:
                 record = dataclasses.replace(record, msgtype=schema_name)
             topics.append(dataclasses.replace(record, message_count=count))
@@ -552,6 +604,7 @@ def _rebuild_metadata(old: Mapping[str, Any] | None, states: list[_FileState]) -
                     schema_name,
                     qos,
                     meta.get("topic_type_hash", ""),
+                    serialization_format=encoding,
                     message_count=count,
                     qos_yaml=text,
                 )
