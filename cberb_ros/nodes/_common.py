@@ -48,6 +48,7 @@ from ..sensor.noise import NoiseSettings
 from ..sensor.settings import TEMPERATURE_NAMES, temperature_from, thermal_from
 from ..sensor.temperature import TemperatureSettings
 from ..sensor.three_axis import AxesSetup, axes_setup, check_axes
+from ._foreign import refuse_undeclared, warn_foreign_overrides
 from ._parameters import (
     NOISE_NAMES,
     OP_NAMES,
@@ -279,13 +280,16 @@ class ConfiguredNode(Node):
         self._refusal = ""
         self.add_on_set_parameters_callback(self._on_set)
         self.add_post_set_parameters_callback(self._on_post_set)
+        self.add_pre_set_parameters_callback(self._on_pre_set)
         for spec in self._specs.values():
+            self._refusal = ""
             try:
                 self.declare_parameter(spec.name, spec.default, descriptor(spec))
-            except InvalidParameterValueException:
-                raise StartupError(self._refusal) from None
+            except InvalidParameterValueException as exc:
+                raise StartupError(self._refusal or self._range_refusal(spec, exc)) from None
             except InvalidParameterTypeException as exc:
                 raise StartupError(f"{spec.name}: {' '.join(str(exc).split())}") from None
+        warn_foreign_overrides(self, self._specs)
         # The parameters are valid together: build what depends on them.
         self.op = operating_point_from(self._config)
         self.noise = noise_from(self._config)
@@ -350,7 +354,26 @@ class ConfiguredNode(Node):
     def _apply(self, changed: set[str], derived: Mapping[str, Any]) -> None:
         """Apply validated changes to a running node."""
 
+    def _range_refusal(self, spec: ParamSpec, exc: Exception) -> str:
+        """The reason for a start-up value that rclpy refused before our callback saw it.
+
+        rclpy applies a descriptor's floating-point range to a DOUBLE value itself and
+        gives no reason our callback could record; the setting's own check gives it.
+        """
+        override = self._parameter_overrides.get(spec.name)
+        if override is not None:
+            try:
+                coerce(spec, override)
+            except ParameterError as refused:
+                return " ".join(str(refused).split())
+        return f"{spec.name}: {' '.join(str(exc).split())}"
+
     # Callbacks -----------------------------------------------------------------------------
+    def _on_pre_set(self, params: list[Parameter[Any]]) -> list[Parameter[Any]]:
+        """A live set of a name this node lacks: refused naming it (rclpy's reason lists none)."""
+        refuse_undeclared(self, params)
+        return params
+
     def _on_set(self, params: list[Parameter[Any]]) -> SetParametersResult:
         ours = [p for p in params if p.name in self._specs]
         if not ours:

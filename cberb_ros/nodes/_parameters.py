@@ -13,7 +13,9 @@ from __future__ import annotations
 from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import NameValidationException
 from rclpy.parameter import Parameter
+from rclpy.validate_full_topic_name import validate_full_topic_name
 
 from ..model.errors import ParameterError
 from ..sensor.settings import (
@@ -49,6 +51,7 @@ __all__ = [
     "noise_from",
     "operating_point_from",
     "profile_from",
+    "resolve_node_name",
     "specs",
 ]
 
@@ -127,3 +130,27 @@ def coerce(spec: Setting, param: Parameter[Any]) -> Value:
     elif spec.kind == "integer":
         value = int(value)
     return spec.check(value)
+
+
+def resolve_node_name(setting: str, name: str, namespace: str) -> str:
+    """Fully-qualified node name: absolute as given, relative under ``namespace``.
+
+    ParameterError names the setting and the rule where the result is no valid ROS name
+    (rclpy would raise its own exception, with a traceback, on the first client made with it).
+    """
+    resolved = (
+        "/" + name.strip("/")
+        if name.startswith("/")
+        else (namespace.rstrip("/") + "/" + name.strip("/"))
+    )
+    try:
+        # Its services are what the node calls: the name must make a valid service name.
+        validate_full_topic_name(resolved + "/get_parameters", is_service=True)
+    except NameValidationException as exc:
+        why = str(exc).splitlines()[0].partition(": ")[2].rstrip(":") or "invalid"
+        raise ParameterError(
+            f"{setting}={name!r} is not a valid node name ({why}); allowed: a ROS node name, "
+            "relative or absolute, of letters, digits and underscores, each part not "
+            "starting with a digit"
+        ) from None
+    return resolved

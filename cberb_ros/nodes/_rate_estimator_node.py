@@ -49,7 +49,7 @@ from ._common import (
     to_status,
     until_shutdown,
 )
-from ._parameters import FOLLOWED_NAMES, argument_text, specs
+from ._parameters import FOLLOWED_NAMES, argument_text, resolve_node_name, specs
 
 __all__ = ["RateEstimatorNode"]
 
@@ -57,13 +57,6 @@ _THROTTLE_S = 5.0
 _SYNC_PERIOD_S = 0.5
 _SENSED_KEEP = 256  # sensed temperatures kept, by stamp, to pair with their frequencies
 _JOIN_KEEP = 64  # stamps of the three-axis unit waiting for the rest of their axes
-
-
-def _resolve_node_name(name: str, namespace: str) -> str:
-    """Fully-qualified node name: absolute as given, relative under ``namespace``."""
-    if name.startswith("/"):
-        return "/" + name.strip("/")
-    return namespace.rstrip("/") + "/" + name.strip("/")
 
 
 class RateEstimatorNode(ConfiguredNode):
@@ -91,7 +84,9 @@ class RateEstimatorNode(ConfiguredNode):
         self._diag_timer = self.create_timer(1.0, until_shutdown(self, self._publish_diagnostics))
         self._diag_name = status_name(self.get_fully_qualified_name(), ESTIMATOR_STATUS_SUFFIX)
 
-        self._sim_name = _resolve_node_name(str(cfg["simulator_node"]), self.get_namespace())
+        self._sim_name = resolve_node_name(
+            "simulator_node", str(cfg["simulator_node"]), self.get_namespace()
+        )
         self._synced = False
         self._event_seq = 0
         self._sync_future: Future | None = None
@@ -129,6 +124,13 @@ class RateEstimatorNode(ConfiguredNode):
         )
 
     # Parameters ----------------------------------------------------------------------------
+    def _validate_extra(self, candidate: Mapping[str, Any], changed: set[str]) -> dict[str, Any]:
+        if "simulator_node" in changed:  # read-only: judged at start-up, before any client
+            resolve_node_name(
+                "simulator_node", str(candidate["simulator_node"]), self.get_namespace()
+            )
+        return {}
+
     def _apply(self, changed: set[str], derived: Mapping[str, Any]) -> None:
         cfg = self.config
         if "op" in derived or "noise" in derived or "temperature" in derived:

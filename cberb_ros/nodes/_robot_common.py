@@ -18,6 +18,7 @@ from ..interfaces import NS_PER_S, status_name
 from ..model.errors import CberbError
 from ..sensor.diagnostics import Diagnosis, DiagnosticLevel
 from ..sensor.settings import Setting
+from ._foreign import refuse_undeclared, warn_foreign_overrides
 from ._parameters import coerce, descriptor
 from .errors import StartupError
 
@@ -46,13 +47,20 @@ class SettingsNode(Node):
         self._config: dict[str, Any] = {s.name: s.default for s in self._specs.values()}
         self._refusal = ""
         self.add_on_set_parameters_callback(self._on_set)
+        self.add_pre_set_parameters_callback(self._on_pre_set)
         for spec in self._specs.values():
+            self._refusal = ""
             try:
                 self.declare_parameter(spec.name, spec.default, descriptor(spec))
             except InvalidParameterValueException as exc:
                 raise StartupError(self._refusal or self._explain(spec, exc)) from None
             except InvalidParameterTypeException as exc:
                 raise StartupError(f"{spec.name}: {' '.join(str(exc).split())}") from None
+        warn_foreign_overrides(self, self._specs)
+
+    def _on_pre_set(self, params: list[Parameter[Any]]) -> list[Parameter[Any]]:
+        refuse_undeclared(self, params)
+        return params
 
     def _explain(self, spec: Setting, exc: Exception) -> str:
         """The project's message for a start-up value rclpy's descriptor check refused."""
