@@ -15,7 +15,7 @@ import math
 import sys
 from typing import Any
 
-from .argtypes import positive_float
+from .argtypes import GYRO_SIM_SET_HELP, add_set_option, positive_float
 from .model.errors import ParameterError
 from .robot.baseline import matched_gaussian_noise
 from .robot.comparison import Comparison
@@ -216,4 +216,7 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--plot", metavar="FILE.png", help="write the errors against time")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_set_option(
+        p, GYRO_SIM_SET_HELP.replace("gyro_sim setting", "setting of the chain's gyro_sim")
+    )
     p.set_defaults(handler=cmd_ahrs)

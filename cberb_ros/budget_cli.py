@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from .argtypes import add_bias_options, finite_float
+from .argtypes import GYRO_SIM_SET_HELP, add_bias_options, add_set_option, finite_float
 from .interfaces import AXES, THREE_AXES
 from .sensor.budget import ACCELERATION_KEYS, DEFAULT_RATE_RAD_S, budget_of, cross_axis
 from .sensor.settings import (
@@ -102,7 +102,9 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
             "random walk at the operating point (IEEE Std 952 terms), and the temperature "
             "coefficients. --set takes every gyro_sim setting (see docs/nodes.md); with "
             "--set sensitive_axis=xyz each gyro of the three-axis unit is reported under "
-            "'axes', with its cross-axis error."
+            "'axes', with its cross-axis error. Default operating point: the sensor's "
+            "mode-matched point, 5 V sense bias and the drive bias that matches it (12.21 V); "
+            "--vdc-drive gives a mismatched one."
         ),
     )
     add_bias_options(
@@ -117,4 +119,5 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
         metavar="W",
         help=f"rate at which the budget holds, rad/s ({DEFAULT_RATE_RAD_S:g})",
     )
+    add_set_option(p, GYRO_SIM_SET_HELP)
     p.set_defaults(handler=cmd_budget)

@@ -1,7 +1,8 @@
 """The ``cberb`` command line: a thin adapter over the physics core (and the bag tools).
 
-Every subcommand takes ``--json`` (one JSON object on stdout) and ``--set NAME=VALUE`` for
-device overrides, SI units throughout. Bad input prints one line on stderr and exits 2.
+Every subcommand takes ``--json`` (one JSON object on stdout); those that read settings take
+``--set NAME=VALUE`` (its help says which), SI units throughout. Bad input prints one line on
+stderr and exits 2.
 """
 
 from __future__ import annotations
@@ -11,13 +12,21 @@ import json
 import math
 import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, NoReturn
 
 import numpy as np
 
 from . import __version__, ahrs_cli, budget_cli, demo, transient_cli
-from .argtypes import finite_float, mode_count, voltage, whirl_value
+from .argtypes import (
+    DEVICE_SET_HELP,
+    add_set_option,
+    finite_float,
+    mode_count,
+    output_directory,
+    voltage,
+    whirl_value,
+)
 from .bags import commands as bag_commands
 from .model import (
     CberbError,
@@ -59,9 +68,17 @@ def device_from(args: argparse.Namespace) -> DeviceParameters:
     return DeviceParameters().with_overrides(parse_overrides(getattr(args, "set", None)))
 
 
+# The physics subcommands' own default: the unbiased device, as the paper's Table 1 gives it.
+# (budget and simulate default to the sensor's mode-matched point; their --help says so.)
+AT_REST = (
+    "Default operating point: 0 V drive and 0 V sense bias (the unbiased device of Table 1); "
+    "give --vdc-drive/--vdc-sense for another."
+)
+
+
 def _bias_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--vdc-drive", type=voltage, default=0.0, metavar="V", help="drive bias, V")
-    p.add_argument("--vdc-sense", type=voltage, default=0.0, metavar="V", help="sense bias, V")
+    p.add_argument("--vdc-drive", type=voltage, default=0.0, metavar="V", help="drive bias, V (0)")
+    p.add_argument("--vdc-sense", type=voltage, default=0.0, metavar="V", help="sense bias, V (0)")
 
 
 def _floats(values: np.ndarray) -> list[float]:
@@ -173,13 +190,6 @@ def build_parser() -> argparse.ArgumentParser:
     """The full ``cberb`` parser: physics, bag and demo subcommands."""
     common = _Parser(add_help=False)
     common.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    common.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="override a device parameter (SI), e.g. --set youngs_modulus=169e9",
-    )
     parser = _Parser(
         prog="cberb",
         description="CBERB frequency-modulated MEMS gyroscope: physics, figures and bags.",
@@ -190,14 +200,23 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("pull-in", parents=[common], help="static pull-in voltages")
     p.add_argument("--modes", type=mode_count, default=1, help="assumed modes per direction")
+    add_set_option(p, DEVICE_SET_HELP)
     p.set_defaults(handler=cmd_pull_in)
 
-    p = sub.add_parser("modes", parents=[common], help="uncoupled natural frequencies at rest")
+    p = sub.add_parser(
+        "modes", parents=[common], help="uncoupled natural frequencies at rest", description=AT_REST
+    )
     p.add_argument("--modes", type=mode_count, default=1, help="modes per direction (N)")
     _bias_options(p)
+    add_set_option(p, DEVICE_SET_HELP)
     p.set_defaults(handler=cmd_modes)
 
-    p = sub.add_parser("frequencies", parents=[common], help="coupled frequencies vs spin rate")
+    p = sub.add_parser(
+        "frequencies",
+        parents=[common],
+        help="coupled frequencies vs spin rate",
+        description=AT_REST,
+    )
     p.add_argument(
         "--omega",
         type=finite_float,
@@ -208,11 +227,26 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--modes", type=mode_count, default=1, help="modes per direction")
     _bias_options(p)
+    add_set_option(p, DEVICE_SET_HELP)
     p.set_defaults(handler=cmd_frequencies)
 
-    p = sub.add_parser("invert", parents=[common], help="spin rate from the two frequencies")
-    p.add_argument("--lower-hz", type=finite_float, required=True, metavar="F")
-    p.add_argument("--upper-hz", type=finite_float, required=True, metavar="F")
+    p = sub.add_parser(
+        "invert", parents=[common], help="spin rate from the two frequencies", description=AT_REST
+    )
+    p.add_argument(
+        "--lower-hz",
+        type=finite_float,
+        required=True,
+        metavar="F",
+        help="measured lower coupled frequency, Hz",
+    )
+    p.add_argument(
+        "--upper-hz",
+        type=finite_float,
+        required=True,
+        metavar="F",
+        help="measured upper coupled frequency, Hz",
+    )
     p.add_argument(
         "--whirl",
         type=whirl_value,
@@ -221,24 +255,40 @@ def build_parser() -> argparse.ArgumentParser:
         help="whirl sign of the lower mode as the simulator reports it",
     )
     _bias_options(p)
+    add_set_option(p, DEVICE_SET_HELP)
     p.set_defaults(handler=cmd_invert)
 
     p = sub.add_parser("match", parents=[common], help="bias that matches the two modes")
     p.add_argument("--vdc-sense", type=voltage, metavar="V", help="given sense bias, V")
     p.add_argument("--vdc-drive", type=voltage, metavar="V", help="given drive bias, V")
     p.add_argument("--modes", type=mode_count, default=1, help="modes per direction")
+    add_set_option(p, DEVICE_SET_HELP)
     p.set_defaults(handler=cmd_match)
 
-    p = sub.add_parser("stability", parents=[common], help="instability region of the spin rate")
+    p = sub.add_parser(
+        "stability",
+        parents=[common],
+        help="instability region of the spin rate",
+        description=AT_REST,
+    )
     _bias_options(p)
+    add_set_option(p, DEVICE_SET_HELP)
     p.set_defaults(handler=cmd_stability)
 
     p = sub.add_parser("figures", parents=[common], help="the paper's Figs. 2 to 7 (PNG + CSV)")
-    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument(
+        "--out",
+        type=output_directory,
+        required=True,
+        metavar="DIR",
+        help="output directory (created if absent)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_set_option(p, DEVICE_SET_HELP)
     p.set_defaults(handler=cmd_figures)
 
     p = sub.add_parser("reproduce", parents=[common], help="reproduction table against the paper")
+    add_set_option(p, DEVICE_SET_HELP)
     p.set_defaults(handler=cmd_reproduce)
 
     ahrs_cli.register(sub, common)
@@ -262,13 +312,23 @@ def _print_human(result: dict[str, Any]) -> None:
             print("  ".join(str(r[k]).ljust(w) for k, w in zip(keys, widths, strict=True)))
         return
     for key, value in result.items():
-        if isinstance(value, float) and (key.startswith("vdc_") or key.endswith("_v")):
-            value = repr(value)  # a voltage in full: typed back, it is the same float
-        elif isinstance(value, float):
-            value = f"{value:.10g}"
-        elif isinstance(value, list) and value and isinstance(value[0], float):
-            value = " ".join(f"{v:.10g}" for v in value)
-        print(f"{key}: {value}")
+        print(f"{key}: {_human_value(key, value)}")
+
+
+def _human_value(key: str, value: Any) -> str:
+    """One value as a reader types it: numbers plain, mappings as NAME=VALUE, never a repr."""
+    if isinstance(value, float) and (key.startswith("vdc_") or key.endswith("_v")):
+        return repr(value)  # a voltage in full: typed back, it is the same float
+    if isinstance(value, float):
+        return f"{value:.10g}"
+    if isinstance(value, Mapping):
+        return ", ".join(f"{k}={_human_value(str(k), v)}" for k, v in value.items()) or "-"
+    if isinstance(value, list | tuple) and value and isinstance(value[0], float):
+        return " ".join(_human_value(key, v) for v in value)
+    if isinstance(value, list | tuple):
+        nested = any(isinstance(v, list | tuple | Mapping) for v in value)
+        return ("; " if nested else " ").join(_human_value(key, v) for v in value) or "-"
+    return str(value)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -280,6 +340,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (CberbError, ValueError) as exc:
         message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         sys.stderr.write(f"cberb {args.command}: error: {message}\n")
+        return EXIT_USAGE
+    except OSError as exc:
+        # A path that the parser could not judge in advance (it changed, or a disk is full).
+        where = f"{exc.filename}: " if exc.filename else ""
+        sys.stderr.write(
+            f"cberb {args.command}: error: {where}{exc.strerror or exc}; "
+            "allowed: a path this user can write\n"
+        )
         return EXIT_USAGE
     except ArithmeticError as exc:
         # Overflow or division by zero from extreme (but individually valid) parameters.

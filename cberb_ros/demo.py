@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from .argtypes import output_directory
 from .figures import reproduction_table, write_figures
 from .model import CberbError, DeviceParameters
 
@@ -140,6 +141,11 @@ def _live(out: Path, duration_s: float, quiet: bool) -> dict[str, Any]:
     return report
 
 
+def _cell(value: float) -> str:
+    """A rate for the table; ``-`` where there is none yet (no command before its first)."""
+    return f"{value:+.4f}" if math.isfinite(value) else "-"
+
+
 def _comparison_rows(result: Any) -> list[dict[str, str]]:
     """A few samples: commanded, simulator's own estimate, rate_estimator, offline inversion."""
     rows: list[dict[str, str]] = []
@@ -153,15 +159,15 @@ def _comparison_rows(result: Any) -> list[dict[str, str]]:
         stamp = int(off.stamp_ns[i])
         row = {"t_s": f"{(stamp - off.stamp_ns[0]) / 1e9:.3f}"}
         cmd = result.command[i] if result.command is not None else float("nan")
-        row["commanded_rad_s"] = f"{cmd:+.4f}"
+        row["commanded_rad_s"] = _cell(cmd)
         for label, series in (("gyro_sim_imu_rad_s", sim), ("rate_estimate_rad_s", est)):
             value = "-"
             if series is not None:
                 j = np.searchsorted(series.stamp_ns, stamp)
                 if j < series.stamp_ns.size and series.stamp_ns[j] == stamp:
-                    value = f"{series.rate_rad_s[j]:+.4f}"
+                    value = _cell(series.rate_rad_s[j])
             row[label] = value
-        row["offline_rad_s"] = f"{off.rate_rad_s[i]:+.4f}"
+        row["offline_rad_s"] = _cell(off.rate_rad_s[i])
         rows.append(row)
     return rows
 
@@ -243,7 +249,13 @@ def _duration(text: str) -> float:
 def register(sub: Any, common: argparse.ArgumentParser) -> None:
     """Add the ``demo`` subcommand to the ``cberb`` parser."""
     p = sub.add_parser("demo", parents=[common], help="reproduction table, figures, live nodes")
-    p.add_argument("--out", default="demo_output", metavar="DIR", help="output directory")
+    p.add_argument(
+        "--out",
+        type=output_directory,
+        default="demo_output",
+        metavar="DIR",
+        help="output directory (created if absent; demo_output)",
+    )
     p.add_argument(
         "--duration", type=_duration, default=6.0, metavar="S", help="seconds of live recording"
     )

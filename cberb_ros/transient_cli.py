@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from .argtypes import finite_float, positive_float, voltage
+from .argtypes import add_set_option, finite_float, int_range, positive_float, voltage
 from .model import DeviceParameters, OperatingPoint, ParameterError, mode_matched_point
 from .model.averaging import amplitude_detuning
 from .model.parameters import parse_overrides
@@ -35,6 +35,8 @@ SWEEP_STEP_M = 0.025e-6  # the amplitude sweep's grid: 0.025 um steps up to 0.4 
 SWEEP_MAX_M = 0.4e-6
 SWEEP_DURATION_S = 0.15  # per amplitude; the first 0.05 s (lock-in) is not read
 _EXTRA = ("quality_factor", "tracker_bandwidth_hz", "temperature_k")
+# RK4 on an oscillator is stable from about 2.2 steps a period; the top keeps a run finite.
+STEPS_PER_PERIOD_RANGE = (4, 100_000)
 
 
 def _split_sets(items: list[str]) -> tuple[list[str], dict[str, float]]:
@@ -152,6 +154,40 @@ def _cmd_amplitude_sweep(
     }
 
 
+def summary(out: dict[str, Any]) -> dict[str, Any]:
+    """Key lines of a run for a reader: first and last values, the estimate's error.
+
+    The sample arrays go to ``--json`` (and ``--plot``), never to the terminal.
+    """
+    t = np.asarray(out["time_s"], dtype=float)
+    lines: dict[str, Any] = {"samples": f"{t.size} (the arrays: --json, or --plot FILE.png)"}
+    if t.size == 0:
+        return lines | {k: out[k] for k in ("steps", "wall_s", "vdc_drive", "vdc_sense")}
+    lines["time_s"] = f"{t[0]:.6g} to {t[-1]:.6g}"
+    for key, fmt in (
+        ("lower_hz", ".10g"),
+        ("upper_hz", ".10g"),
+        ("rate_applied_rad_s", ".6g"),
+        ("rate_estimate_rad_s", ".6g"),
+    ):
+        v = np.asarray(out[key], dtype=float)
+        lines[key] = f"{v[0]:{fmt}} at the start, {v[-1]:{fmt}} at the end"
+    error = np.asarray(out["rate_estimate_rad_s"], float) - np.asarray(
+        out["rate_applied_rad_s"], float
+    )
+    tail = error[error.size * 3 // 4 :]
+    tail = tail[np.isfinite(tail)]
+    lines["estimate error, last quarter"] = (
+        f"rms {math.sqrt(float(np.mean(tail**2))):.3g} rad/s, "
+        f"max {float(np.max(np.abs(tail))):.3g} rad/s"
+        if tail.size
+        else "n/a (no finite estimate)"
+    )
+    for key in ("steps", "wall_s", "pattern", "vdc_drive", "vdc_sense"):
+        lines[key] = out[key]
+    return lines
+
+
 def cmd_transient(args: argparse.Namespace) -> dict[str, Any]:
     items, extra = _split_sets(list(args.set))
     device = DeviceParameters().with_overrides(parse_overrides(items))
@@ -194,7 +230,7 @@ def cmd_transient(args: argparse.Namespace) -> dict[str, Any]:
 
         plot_transient(res, args.plot, tracker_bandwidth_hz=loops.tracker_bandwidth_hz)
     every = max(1, math.ceil(res.time_s.size / MAX_POINTS))
-    return {
+    out = {
         "time_s": _decimate(res.time_s, every),
         "lower_hz": _decimate(res.lower_hz, every),
         "upper_hz": _decimate(res.upper_hz, every),
@@ -208,6 +244,7 @@ def cmd_transient(args: argparse.Namespace) -> dict[str, Any]:
         "vdc_drive": op.vdc_drive,
         "vdc_sense": op.vdc_sense,
     }
+    return out if args.json else summary(out)
 
 
 def register(sub: Any, common: argparse.ArgumentParser) -> None:
@@ -233,8 +270,10 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
                    metavar="M", help="drive loop CoM amplitude, m")  # fmt: skip
     p.add_argument("--amplitude-sense-m", type=positive_float, default=DEFAULT_AMPLITUDE_M,
                    metavar="M", help="sense loop CoM amplitude, m")  # fmt: skip
-    p.add_argument("--steps-per-period", type=int, default=100, metavar="N",
-                   help="RK4 steps per carrier period (400: converged to 1e-9)")  # fmt: skip
+    p.add_argument("--steps-per-period", type=int_range(*STEPS_PER_PERIOD_RANGE), default=100,
+                   metavar="N", help="RK4 steps per carrier period, "
+                   f"{STEPS_PER_PERIOD_RANGE[0]} to {STEPS_PER_PERIOD_RANGE[1]} "
+                   "(100; 400: converged to 1e-9)")  # fmt: skip
     p.add_argument("--thermal", action="store_true", help="add the thermal force")
     p.add_argument("--seed", type=int, default=0, help="seed of the thermal force")
     p.add_argument("--plot", metavar="FILE.png", help="write a PNG of the readout")
@@ -243,4 +282,6 @@ def register(sub: Any, common: argparse.ArgumentParser) -> None:
                         "0.025 to 0.4 um) and plot the frequency shifts against first-order "
                         "averaging")  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_set_option(p, "override a device parameter of Table 1 (SI), or quality_factor, "
+                   "tracker_bandwidth_hz, temperature_k (repeatable)")  # fmt: skip
     p.set_defaults(handler=cmd_transient)

@@ -15,7 +15,15 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from cberb_ros.argtypes import add_bias_options, non_negative_float, positive_float, setting_value
+from cberb_ros.argtypes import (
+    GYRO_SIM_SET_HELP,
+    add_bias_options,
+    add_set_option,
+    non_negative_float,
+    path_text,
+    positive_float,
+    setting_value,
+)
 from cberb_ros.bags.config import GyroConfig, command_line
 from cberb_ros.bags.errors import BagError
 from cberb_ros.interfaces import AXES, RECORD_TOPICS
@@ -402,7 +410,7 @@ def cmd_record(args: argparse.Namespace) -> dict[str, Any]:
 
     stream = open(os.devnull, "w") if args.quiet else sys.stderr  # noqa: SIM115
     try:
-        return dict(
+        summary = dict(
             recorder.record(
                 out,
                 topics=topics,
@@ -423,6 +431,12 @@ def cmd_record(args: argparse.Namespace) -> dict[str, Any]:
     finally:
         if args.quiet:
             stream.close()
+    if summary["message_count"] == 0:
+        within = f"within {args.duration:g} s" if args.duration else "before the stop"
+        sys.stderr.write(
+            f"cberb record: {out}: no message on {', '.join(topics)} {within}; the bag is empty\n"
+        )
+    return summary
 
 
 def cmd_play(args: argparse.Namespace) -> dict[str, Any]:
@@ -446,6 +460,7 @@ def cmd_bag_repair(args: argparse.Namespace) -> dict[str, Any]:
     from cberb_ros.bags.repair import repair_bag
 
     report = repair_bag(args.dir)
+    lost, lost_from = report.messages_lost
     out = {
         "bag": str(report.path),
         "messages": dict(report.messages_per_topic),
@@ -456,20 +471,28 @@ def cmd_bag_repair(args: argparse.Namespace) -> dict[str, Any]:
         "truncations": [str(t) for t in report.truncations],
         "metadata_problem": report.metadata_problem or None,
         "files": [f.as_dict() for f in report.files],
+        "messages_lost": lost,
+        "messages_lost_from": lost_from,
     }
     if not args.json:
         lines: dict[str, Any] = {k: out[k] for k in ("bag", "message_count", "was_damaged")}
+        lines["messages lost"] = (
+            "unknown (a dropped chunk had no message index)"
+            if lost is None
+            else f"{sum(lost.values())}"
+            + "".join(f", {t} {n}" for t, n in sorted(lost.items()))
+            + f" (against {lost_from})"
+        )
         if report.metadata_problem:
             lines["metadata.yaml"] = f"rebuilt ({report.metadata_problem})"
         for f in report.files:
-            lost = f.messages_lost
             lines[f.path.name] = (
                 ("rewritten" if f.rewritten else "intact")
                 + f", {f.damaged_chunks} damaged chunk(s), "
                 + (
-                    "messages lost: unknown"
-                    if lost is None
-                    else f"{sum(lost.values())} messages lost"
+                    "messages lost in dropped chunks: unknown"
+                    if f.messages_lost is None
+                    else f"{sum(f.messages_lost.values())} messages lost in dropped chunks"
                 )
                 + (f", {len(f.damage)} damaged range(s)" if f.damage else "")
                 + (", truncated" if f.truncation else "")
@@ -486,8 +509,10 @@ def _help(s: Setting) -> str:
     return f"{s.doc}{unit} ({s.default})"
 
 
-def _subcommand(sub: Any, common: argparse.ArgumentParser, name: str, text: str) -> Any:
-    return sub.add_parser(name, parents=[common], help=text)
+def _subcommand(
+    sub: Any, common: argparse.ArgumentParser, name: str, text: str, description: str = ""
+) -> Any:
+    return sub.add_parser(name, parents=[common], help=text, description=description or None)
 
 
 def _metavar(s: Setting) -> str:
@@ -499,7 +524,15 @@ def _metavar(s: Setting) -> str:
 
 
 def _add_simulate(sub: Any, common: argparse.ArgumentParser) -> None:
-    p = _subcommand(sub, common, "simulate", "gyro_sim's model offline, straight into a bag")
+    p = _subcommand(
+        sub,
+        common,
+        "simulate",
+        "gyro_sim's model offline, straight into a bag",
+        "Default operating point: gyro_sim's, the mode-matched point at "
+        f"{setting('vdc_sense').default:g} V sense bias (the drive bias matched to it); "
+        "--vdc-drive gives a mismatched one.",
+    )
     p.add_argument(
         "--profile",
         dest="profile",
@@ -536,6 +569,7 @@ def _add_simulate(sub: Any, common: argparse.ArgumentParser) -> None:
         help="stamp of the first sample (default 1.7e18 ns, fixed for reproducibility)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_set_option(p, GYRO_SIM_SET_HELP + "; applied after the flags")
     p.set_defaults(handler=_simulate_entry)
 
 
@@ -543,7 +577,7 @@ def _add_replay(sub: Any, common: argparse.ArgumentParser) -> None:
     p = _subcommand(
         sub, common, "replay", "invert a bag's frequencies offline and score the estimates"
     )
-    p.add_argument("bag", metavar="BAG", help="bag directory or .mcap file")
+    p.add_argument("bag", type=path_text, metavar="BAG", help="bag directory or .mcap file")
     p.add_argument("--plot", metavar="FILE.png", help="write a plot of rates, errors, latency")
     p.add_argument("--no-allan", action="store_true", help="skip the Allan deviation")
     p.add_argument(
@@ -568,6 +602,11 @@ def _operating_point_options(p: argparse.ArgumentParser) -> None:
         metavar="TOPIC",
         help="the gyro's topics when the bag holds several (found by type and name)",
     )
+    add_set_option(
+        p,
+        "set a gyro_sim setting of the operating point the inversion uses, over the bag's "
+        "(repeatable; names and ranges in docs/nodes.md), e.g. vdc_sense=5.0",
+    )
 
 
 def _add_allan(sub: Any, common: argparse.ArgumentParser) -> None:
@@ -576,7 +615,7 @@ def _add_allan(sub: Any, common: argparse.ArgumentParser) -> None:
         parents=[common],
         help="IEEE 952 noise terms (ARW, bias instability, RRW) of a bag's gyro rate",
     )
-    p.add_argument("bag", metavar="BAG", help="bag directory or .mcap file")
+    p.add_argument("bag", type=path_text, metavar="BAG", help="bag directory or .mcap file")
     p.add_argument(
         "--topic",
         metavar="T",
@@ -594,8 +633,13 @@ def _add_allan(sub: Any, common: argparse.ArgumentParser) -> None:
 
 def _add_record(sub: Any, common: argparse.ArgumentParser) -> None:
     p = _subcommand(sub, common, "record", "record the gyro topics into a bag")
-    p.add_argument("output_dir", metavar="OUTPUT_DIR", help="bag directory to create")
-    stop = "stop S seconds after the first message (default: at Ctrl-C)"
+    p.add_argument(
+        "output_dir", type=path_text, metavar="OUTPUT_DIR", help="bag directory to create"
+    )
+    stop = (
+        "stop S seconds after the first message, or after S seconds with none (an empty "
+        "bag, exit 0); default: at Ctrl-C"
+    )
     p.add_argument("--duration", type=positive_float, metavar="S", help=stop)
     p.add_argument(
         "--topics",
@@ -609,7 +653,7 @@ def _add_record(sub: Any, common: argparse.ArgumentParser) -> None:
 
 def _add_play(sub: Any, common: argparse.ArgumentParser) -> None:
     p = _subcommand(sub, common, "play", "publish a bag back into ROS (+ /clock)")
-    p.add_argument("bag", metavar="BAG", help="bag directory or .mcap file")
+    p.add_argument("bag", type=path_text, metavar="BAG", help="bag directory or .mcap file")
     p.add_argument(
         "--rate",
         type=positive_float,
@@ -632,6 +676,11 @@ def _add_play(sub: Any, common: argparse.ArgumentParser) -> None:
         default=True,
         help="publish /clock from the bag's log time",
     )
+    p.add_argument(
+        "--quiet",
+        action="store_true",
+        help="accepted as by the other bag commands (play writes no progress lines)",
+    )
     p.set_defaults(handler=cmd_play)
 
 
@@ -639,7 +688,7 @@ def _add_bag_repair(sub: Any, common: argparse.ArgumentParser) -> None:
     p = _subcommand(
         sub, common, "bag-repair", "rebuild metadata.yaml and the index of an interrupted bag"
     )
-    p.add_argument("dir", metavar="DIR", help="bag directory")
+    p.add_argument("dir", type=path_text, metavar="DIR", help="bag directory")
     p.set_defaults(handler=cmd_bag_repair)
 
 

@@ -98,11 +98,37 @@ class RepairReport:
     truncations: tuple[Truncation, ...] = field(default=())
     files: tuple[FileRepair, ...] = ()
     metadata_problem: str = ""
+    # Per topic, the messages the bag's old metadata.yaml said it held (None: no such file).
+    expected_per_topic: Mapping[str, int] | None = None
 
     @property
     def message_count(self) -> int:
         """Messages in the repaired bag."""
         return sum(self.messages_per_topic.values())
+
+    @property
+    def messages_lost(self) -> tuple[dict[str, int] | None, str]:
+        """Messages repair could not keep, per topic (only topics that lost some), and whence.
+
+        Against the old metadata.yaml where there was one: it counts what was written before
+        a cut, which neither the dropped chunks' indexes nor a truncated file's (absent)
+        summary tell. Else the message indexes of the dropped chunks (None: some did not tell).
+        """
+        if self.expected_per_topic is not None:
+            lost = {
+                topic: n - self.messages_per_topic.get(topic, 0)
+                for topic, n in self.expected_per_topic.items()
+                if n > self.messages_per_topic.get(topic, 0)
+            }
+            return lost, "metadata.yaml"
+        total: dict[str, int] = {}
+        for f in self.files:
+            per_file = f.messages_lost
+            if per_file is None:
+                return None, "message indexes"
+            for topic, n in per_file.items():
+                total[topic] = total.get(topic, 0) + n
+        return {t: n for t, n in total.items() if n}, "message indexes"
 
     @property
     def was_damaged(self) -> bool:
@@ -203,6 +229,9 @@ def repair_bag(path: str | Path) -> RepairReport:
         truncations=tuple(r.truncation for r in reports if r.truncation),
         files=tuple(reports),
         metadata_problem=problem,
+        expected_per_topic={t.name: t.message_count for t in declared.values()}
+        if old is not None
+        else None,
     )
 
 

@@ -252,7 +252,12 @@ class _Agreement:
             "matched": self.matched,
             "unmatched": self.messages - self.matched,
             "before_record": self.before_record,
-            "identical": bool(self.equal and self.matched == self.messages - self.before_record),
+            # Nothing compared is no agreement: identical only where messages were matched.
+            "identical": bool(
+                self.equal
+                and self.matched > 0
+                and self.matched == self.messages - self.before_record
+            ),
             "max_abs_diff_rad_s": self.max_diff,
         }
 

@@ -176,7 +176,10 @@ def replay_metrics(
             "matched": int(ia_ok.sum()),
             "unmatched": int(series.stamp_ns.size - ia_ok.sum()),
             "before_record": before,
-            "identical": bool(a.size == series.stamp_ns.size - before and np.array_equal(a, b)),
+            # Nothing compared is no agreement: identical only where messages were matched.
+            "identical": bool(
+                a.size > 0 and a.size == series.stamp_ns.size - before and np.array_equal(a, b)
+            ),
             "max_abs_diff_rad_s": float(diff.max()) if diff.size else None,
         }
     out["offline_vs_online"] = agreement

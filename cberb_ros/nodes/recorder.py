@@ -311,6 +311,13 @@ class RecorderNode(Node):
         self._config_done = True
 
 
+def _duration_over(node: RecorderNode, started: float, duration_s: float) -> bool:
+    """``duration_s`` after the first message, or after the start while none has come."""
+    if node.first_message_ns is None:
+        return time.monotonic() - started >= duration_s
+    return time.time_ns() - node.first_message_ns >= duration_s * NS_PER_S
+
+
 def record(
     output: str | Path,
     *,
@@ -326,7 +333,8 @@ def record(
     Args:
         output: Bag directory to create; it must not exist.
         topics: Absolute topic names.
-        duration_s: Stop this long after the first message (None: until a signal).
+        duration_s: Stop this long after the first message, or this long after the start
+            while nothing has arrived (an empty bag); None: until a signal.
         progress_period_s: Flush and report interval.
         command: The command line, stored in the bag.
         stream: Where the progress lines go (default: stderr).
@@ -368,11 +376,7 @@ def record(
                 if now >= next_report:
                     report()
                     next_report = now + progress_period_s
-                if (
-                    duration_s is not None
-                    and node.first_message_ns is not None
-                    and time.time_ns() - node.first_message_ns >= duration_s * NS_PER_S
-                ):
+                if duration_s is not None and _duration_over(node, started, duration_s):
                     break
             node.wait_for_config(executor, _FINAL_CONFIG_WAIT_S)
             report(final=True)
