@@ -97,3 +97,23 @@ def test_set_help_says_what_each_command_takes() -> None:
     for name in ("simulate", "replay", "budget", "ahrs"):
         assert "gyro_sim" in helps[name] and "setting" in helps[name], (name, helps[name])
     assert "quality_factor" in helps["transient"], helps["transient"]
+
+
+def test_every_flag_has_help_and_physics_commands_say_their_point() -> None:
+    for name, sub in _subparsers(cli.build_parser()).items():
+        for action in sub._actions:
+            assert action.help and action.help != argparse.SUPPRESS, (name, action.dest)
+    for name in ("modes", "frequencies", "invert", "stability", "budget", "simulate"):
+        description = _subparsers(cli.build_parser())[name].description or ""
+        assert "Default operating point" in description, (name, description)
+
+
+def test_human_output_summarises(capsys: pytest.CaptureFixture[str]) -> None:
+    """No sample arrays on the terminal, no Python reprs of mappings."""
+    assert cli.main(["transient", "--omega", "1", "--duration", "0.01", "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert len(text.splitlines()) < 20 and len(text) < 2000, text
+    assert "samples: " in text and "estimate error, last quarter" in text, text
+    assert cli.main(["budget"]) == 0
+    text = capsys.readouterr().out
+    assert "{" not in text and "[" not in text, text
