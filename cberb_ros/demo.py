@@ -34,6 +34,9 @@ DEMO_PERIOD_S = 2.0
 DEMO_PUBLISH_RATE_HZ = 200.0
 DEMO_COMMAND_RATE_HZ = 200.0
 DEMO_AHRS_DURATION_S = 6.0
+# Discovery between the processes takes seconds on a loaded machine, more than a short
+# --duration: the recording waits this long for its first message.
+_FIRST_MESSAGE_WAIT_S = 60.0
 
 
 class DemoError(CberbError, RuntimeError):
@@ -56,7 +59,8 @@ def _record_in_child(bag: Path, duration_s: float, quiet: bool) -> dict[str, Any
     recording lost whole stretches of every topic.
     """
     cmd = [sys.executable, "-m", "cberb_ros.cli", "record", str(bag)]
-    cmd += ["--duration", repr(float(duration_s)), "--json", *(["--quiet"] if quiet else [])]
+    cmd += ["--duration", repr(float(duration_s)), "--wait", repr(_FIRST_MESSAGE_WAIT_S)]
+    cmd += ["--json", *(["--quiet"] if quiet else [])]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=duration_s + 120.0)
     if not quiet and proc.stderr:
         sys.stderr.write(proc.stderr)

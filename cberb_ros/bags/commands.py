@@ -415,12 +415,14 @@ def cmd_record(args: argparse.Namespace) -> dict[str, Any]:
                 out,
                 topics=topics,
                 duration_s=args.duration,
+                wait_s=args.wait,
                 command=command_line(
                     [
                         "cberb",
                         "record",
                         str(out),
                         *(["--duration", repr(args.duration)] if args.duration else []),
+                        *(["--wait", repr(args.wait)] if args.wait is not None else []),
                         "--topics",
                         *topics,
                     ]
@@ -432,7 +434,8 @@ def cmd_record(args: argparse.Namespace) -> dict[str, Any]:
         if args.quiet:
             stream.close()
     if summary["message_count"] == 0:
-        within = f"within {args.duration:g} s" if args.duration else "before the stop"
+        waited = args.wait if args.wait is not None else args.duration
+        within = f"within {waited:g} s" if args.duration else "before the stop"
         sys.stderr.write(
             f"cberb record: {out}: no message on {', '.join(topics)} {within}; the bag is empty\n"
         )
@@ -641,6 +644,12 @@ def _add_record(sub: Any, common: argparse.ArgumentParser) -> None:
         "bag, exit 0); default: at Ctrl-C"
     )
     p.add_argument("--duration", type=positive_float, metavar="S", help=stop)
+    p.add_argument(
+        "--wait",
+        type=positive_float,
+        metavar="S",
+        help="with --duration: seconds to wait for a first message (default: the duration)",
+    )
     p.add_argument(
         "--topics",
         nargs="+",

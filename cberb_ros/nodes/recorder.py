@@ -311,10 +311,10 @@ class RecorderNode(Node):
         self._config_done = True
 
 
-def _duration_over(node: RecorderNode, started: float, duration_s: float) -> bool:
-    """``duration_s`` after the first message, or after the start while none has come."""
+def _duration_over(node: RecorderNode, started: float, duration_s: float, wait_s: float) -> bool:
+    """``duration_s`` after the first message, or ``wait_s`` after the start while none came."""
     if node.first_message_ns is None:
-        return time.monotonic() - started >= duration_s
+        return time.monotonic() - started >= wait_s
     return time.time_ns() - node.first_message_ns >= duration_s * NS_PER_S
 
 
@@ -323,6 +323,7 @@ def record(
     *,
     topics: Sequence[str] = RECORD_TOPICS,
     duration_s: float | None = None,
+    wait_s: float | None = None,
     progress_period_s: float = 0.5,
     command: str = "",
     stream: TextIO | None = None,
@@ -335,6 +336,8 @@ def record(
         topics: Absolute topic names.
         duration_s: Stop this long after the first message, or this long after the start
             while nothing has arrived (an empty bag); None: until a signal.
+        wait_s: With ``duration_s``: how long to wait for a first message (default: as long
+            as ``duration_s``).
         progress_period_s: Flush and report interval.
         command: The command line, stored in the bag.
         stream: Where the progress lines go (default: stderr).
@@ -376,7 +379,9 @@ def record(
                 if now >= next_report:
                     report()
                     next_report = now + progress_period_s
-                if duration_s is not None and _duration_over(node, started, duration_s):
+                if duration_s is not None and _duration_over(
+                    node, started, duration_s, duration_s if wait_s is None else wait_s
+                ):
                     break
             node.wait_for_config(executor, _FINAL_CONFIG_WAIT_S)
             report(final=True)

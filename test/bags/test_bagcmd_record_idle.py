@@ -40,3 +40,19 @@ def test_record_with_nothing_publishing_ends_after_the_duration(tmp_path: Path) 
     with BagReader(bag) as reader:
         assert reader.message_count == 0
         assert not reader.truncated and not reader.damage
+
+
+def test_wait_bounds_the_wait_for_a_first_message(tmp_path: Path) -> None:
+    """``--wait`` replaces the duration as the wait for a first message (the demo's 60 s)."""
+    argv = [script("cberb"), "record", str(tmp_path / "b"), "--duration", "120", "--wait", "1"]
+    t0 = time.monotonic()
+    run = subprocess.run(
+        [*argv, "--topics", f"/cberb_idle_{os.getpid()}", "--quiet"],
+        env=child_env(private_domain(61)),
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert run.returncode == 0, run.stderr
+    assert time.monotonic() - t0 < 60
+    assert "within 1 s; the bag is empty" in run.stderr, run.stderr
