@@ -20,7 +20,7 @@ RUN_ENV = PATH="$(BIN):$$PATH" \
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 export MPLBACKEND := Agg
 
-.PHONY: setup lock lint test test-kernels kernel-Prescott kernel-Sandybridge kernel-simd demo soak bench figures docs clean distclean
+.PHONY: setup lock lint test test-live test-offline test-exclusive test-kernels kernel-Prescott kernel-Sandybridge kernel-simd demo soak bench figures docs clean distclean
 
 setup: $(STAMP)
 
@@ -47,22 +47,45 @@ lint: setup
 	$(BIN)/ruff check .
 	$(BIN)/mypy cberb_ros
 
+# Two lanes at once on the two cores, each printed whole when it ends (-O): the live tests
+# (real nodes, DDS discovery, timing; marker `ros`) at normal priority, then the kernel
+# runs; the offline tests at nice 10, so that they never delay a live test's timing.
+# The lanes use different ROS domains. Last, alone, the few tests whose measure is timing
+# itself (marker `exclusive`: lost samples, gaps at 1 kHz).
 test: setup lint
-	$(RUN_ENV) sh -c 'echo "ROS_DOMAIN_ID=$$ROS_DOMAIN_ID"; exec "$(BIN)/pytest" $(PYTEST_ARGS)'
-	$(MAKE) --no-print-directory test-kernels
+	@$(MAKE) --no-print-directory -j2 -O test-live test-offline
+	@$(MAKE) --no-print-directory test-exclusive
+
+test-live: setup
+	@$(RUN_ENV) sh -c 'echo "== live tests, ROS_DOMAIN_ID=$$ROS_DOMAIN_ID"; \
+		exec "$(BIN)/pytest" -m "ros and not slow and not exclusive" $(PYTEST_ARGS)'
+	@nice -n 10 $(MAKE) --no-print-directory test-kernels
+
+test-offline: setup
+	@echo "== offline tests"
+	@$(RUN_ENV) ROS_DOMAIN_ID=$$(( $$$$ % 100 + 101 )) nice -n 10 \
+		$(BIN)/pytest -m "not ros and not slow and not exclusive" $(PYTEST_ARGS)
+
+test-exclusive: setup
+	@$(RUN_ENV) sh -c 'echo "== timing-critical tests alone, ROS_DOMAIN_ID=$$ROS_DOMAIN_ID"; \
+		exec "$(BIN)/pytest" -m "exclusive and not slow" $(PYTEST_ARGS)'
 
 # The numerical tests again under other OpenBLAS kernels and without numpy's highest SIMD
 # level: a result that hangs on the last bit of one kernel fails here (docs/testing.md).
-# The three runs go two at a time (-j2), each with its output kept together (-O).
+# The three runs go at once (-j3 on 2 cores: CPU-bound, so no slower than in turn), each
+# with its output kept together (-O).
 CLI_KERNEL_TESTS := $(addprefix test/cli/test_cli_physics.py::test_,match_gives_zero_split \
 	match_round_trips_through_the_printed_digits an_unmatchable_bias_names_its_margin_in_hz_and_v \
 	frequencies_then_invert_round_trip_through_the_cli)
+# The time-domain model (test_model_transient*) runs in numba's compiled loop, which neither
+# OpenBLAS nor numpy's dispatch reaches; it is left out of these runs.
 KERNEL_TESTS ?= -m "not slow and not ros" test/model test/sensor $(CLI_KERNEL_TESTS) \
-	test/bags/test_sample_bags.py test/bags/test_legacy_bags.py
+	test/bags/test_sample_bags.py test/bags/test_legacy_bags.py \
+	--ignore-glob='test/model/test_model_transient*'
 KERNEL_PYTEST = $(RUN_ENV) $(BIN)/pytest -q -p no:cacheprovider $(KERNEL_TESTS)
 
 test-kernels: setup
-	@$(MAKE) --no-print-directory -j2 -O kernel-Prescott kernel-Sandybridge kernel-simd
+	@$(MAKE) --no-print-directory -j3 -O kernel-Prescott kernel-Sandybridge kernel-simd
 
 kernel-Prescott kernel-Sandybridge:
 	@echo "== OPENBLAS_CORETYPE=$(patsubst kernel-%,%,$@)"

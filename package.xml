@@ -2,7 +2,7 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>cberb_ros</name>
-  <version>0.4.0</version>
+  <version>0.5.0</version>
   <description>
     Spinning-beam MEMS rate sensor (CBERB) model for ROS 2: a ROS-free physics core
     (modes, statics, reduced-order gyroscopic model, rate inversion), a simulated gyro

@@ -40,7 +40,7 @@ data_files = [
 
 setup(
     name=package_name,
-    version="0.4.0",
+    version="0.5.0",
     packages=find_packages(exclude=["test"]),
     # The settings schema is data (cberb_ros/sensor/settings.toml), read at import.
     package_data={"cberb_ros.sensor": ["settings.toml"]},

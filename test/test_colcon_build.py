@@ -36,7 +36,8 @@ _NOT_SOURCE = {
     ".hypothesis",
 }
 
-pytestmark = pytest.mark.timeout(180)
+# ros: the installed nodes run (and the build is best kept off the numerical lane).
+pytestmark = [pytest.mark.timeout(180), pytest.mark.ros]
 
 
 def _ignore(directory: str, names: list[str]) -> set[str]:

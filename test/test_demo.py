@@ -10,8 +10,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from cberb_ros.bags import read_bag
 from cberb_ros.robot.baseline import cberb_rest_error_rad_s
+
+pytestmark = pytest.mark.ros  # the live demo runs real nodes
 
 CBERB = shutil.which("cberb") or str(Path(sys.executable).with_name("cberb"))
 

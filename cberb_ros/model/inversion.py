@@ -71,7 +71,7 @@ def invert_rate_unchecked(
     ``valid`` is False where no rate produces the pair (split below the zero-rate split by
     more than the round-off bands of ``model.numerics``, a sum that disagrees with the sum
     relation by more than ``sum_tolerance``, non-finite input); the rate there is 0. A pair
-    within the pair's own round-off (8 ulp of upper_hz) of the zero-rate split reads 0; one
+    within the pair's own round-off (3 ulp of upper_hz) of the zero-rate split reads 0; one
     below it by up to that plus the coefficients' round-off (256 eps of m_p k_q + m_q k_p)
     reads 0 too: it is a pair at rest from a machine whose last bits differ.
     """
@@ -266,7 +266,8 @@ def _match(
     g0 = gap(0.0)
     # Within the frequencies' round-off (model.numerics) of a match at zero bias, the match
     # is zero bias: the decision does not hang on the last bit of either frequency.
-    if g0 >= -coefficient_resolution(target) and g0 <= 0.0:
+    tolerance_hz = coefficient_resolution(target)
+    if -tolerance_hz <= g0 <= 0.0:
         return 0.0
     if g0 < 0:
         unbiased = target + g0
@@ -275,7 +276,7 @@ def _match(
         raise ParameterError(
             f"{kw_fixed}={fixed_v:.12g} V leaves the {fixed.value} frequency at {target:.9g} Hz, "
             f"{-g0:.3g} Hz above the unbiased {tuned.value} frequency {unbiased:.9g} Hz "
-            f"(tolerance {coefficient_resolution(target):.2g} Hz); bias can only lower a "
+            f"(tolerance {tolerance_hz:.2g} Hz); bias can only lower a "
             f"frequency, so no {kw_tuned} matches it; allowed: {kw_fixed} >= {needed!r} V "
             f"({needed - fixed_v:.3g} V more)"
         )

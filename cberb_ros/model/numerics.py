@@ -28,9 +28,12 @@ EPS = 2.0**-52
 # the cross-kernel spread of such results with a margin, in units of the float64 epsilon.
 COEFFICIENT_ULPS = 256
 # Round-off of a frequency pair given in float64 Hz: each of lower_hz and upper_hz is
-# rounded once (the model's own pair at rest sits within 1.03 ulp of upper_hz of the
-# zero-rate split, at every bias of the default device); 8 ulp of upper_hz.
-PAIR_ULPS = 8
+# rounded once (the model's own pair at rest sits within 1.87 ulp of upper_hz of the
+# zero-rate split over 300 devices drawn within +-25 % in E, L, a, b at biases 0-20 V);
+# 3 ulp of upper_hz. No wider: a mismatched device reads 0 below the rate whose split
+# change is this band, and at 4 ulp that would exceed the estimate's backward error of
+# 8 ulp times the noise gain (test_property_inputs).
+PAIR_ULPS = 3
 
 
 def coefficient_resolution(*terms: Any) -> Any:
@@ -45,5 +48,5 @@ def coefficient_resolution(*terms: Any) -> Any:
 
 
 def pair_resolution(upper_hz: float) -> float:
-    """Round-off of a split given as two float64 frequencies, Hz: 8 ulp of ``upper_hz``."""
+    """Round-off of a split given as two float64 frequencies, Hz: 3 ulp of ``upper_hz``."""
     return PAIR_ULPS * math.ulp(abs(upper_hz))

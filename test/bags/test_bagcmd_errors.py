@@ -8,28 +8,14 @@ import sys
 from pathlib import Path
 
 import pytest
+from _cli import fails
 
-from cberb_ros import cli
 from cberb_ros.bags import BagWriter
 from cberb_ros.bags.config import GyroConfig
 from cberb_ros.bags.simulate import simulate_bag
 from cberb_ros.sensor import RateProfile
 
 CBERB = shutil.which("cberb") or str(Path(sys.executable).with_name("cberb"))
-
-
-def fails(capsys: pytest.CaptureFixture[str], *argv: str) -> str:
-    """Run ``cberb argv`` in-process; assert exit 2 and one stderr line; return it."""
-    try:
-        code = cli.main(list(argv))
-    except SystemExit as exc:  # argparse errors
-        code = int(exc.code or 0)
-    out, err = capsys.readouterr()
-    assert code == 2, (argv, out, err)
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert "Traceback" not in err and out == ""
-    return lines[0]
 
 
 @pytest.fixture(scope="module")

@@ -115,7 +115,9 @@ def _check_replay_and_resimulation(bag: Path) -> None:
 def test_record_then_ctrl_c_gives_a_clean_bag(live_gyro: int, tmp_path: Path) -> None:
     bag = tmp_path / "rec"
     rec = Proc([_script("cberb"), "record", str(bag), "--json"], live_gyro, tmp_path / "r.log")
-    rec.wait_for(_recorded_enough(rec, 600), "6 topics and 600 messages recorded")
+    # 1500 messages (about 1.2 s of six topics at 200 Hz): rate_estimate, the last to match,
+    # then holds well over the 50 the replay check asks for even when it joined 0.5 s late.
+    rec.wait_for(_recorded_enough(rec, 1500), "6 topics and 1500 messages recorded")
     code, out = rec.stop(signal.SIGINT)
     assert code == 0, rec.lines[-5:]
     result = json.loads(out)

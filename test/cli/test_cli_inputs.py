@@ -9,24 +9,11 @@ import argparse
 from pathlib import Path
 
 import pytest
+from _cli import fails
 
 from cberb_ros import cli
 
 SAMPLE_BAG = Path(__file__).resolve().parents[2] / "bags" / "sine_mode_matched"
-
-
-def fails(capsys: pytest.CaptureFixture[str], *argv: str) -> str:
-    """Run ``cberb argv``; assert exit 2, one stderr line and no stdout; return the line."""
-    try:
-        code = cli.main(list(argv))
-    except SystemExit as exc:  # argparse errors
-        code = int(exc.code or 0)
-    out, err = capsys.readouterr()
-    assert code == 2, (argv, out, err)
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].strip(), err
-    assert "Traceback" not in err and out == ""
-    return lines[0]
 
 
 @pytest.mark.parametrize(

@@ -32,7 +32,8 @@ from cberb_ros.nodes.robot_chain import CHAINS, ChainOptions, run_chains  # noqa
 from cberb_ros.robot.metrics import attitude_errors  # noqa: E402
 from cberb_ros.robot.trajectory import STANDARD_GRAVITY_M_S2  # noqa: E402
 
-pytestmark = pytest.mark.ros
+# exclusive: the chains' heading error counts lost samples, so the run needs both cores.
+pytestmark = [pytest.mark.ros, pytest.mark.exclusive]
 
 DEADLINE_S = 30.0
 DURATION_S = 8.0

@@ -140,6 +140,7 @@ class Commander:
 
 
 # ---------------------------------------------------------------------------------------------
+@pytest.mark.exclusive  # gaps at 1 kHz are measured: the run needs both cores
 @_durations(short=5.0, long=600.0, timeout_s=1200)
 def test_1khz_soak_memory_and_gaps(probe: ru.Probe, spawn: Any, duration_s: float) -> None:
     """1 kHz, sine profile, noise on: RSS growth after warm-up < 5 MB, stamps continuous."""
