@@ -13,15 +13,15 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .argtypes import GYRO_SIM_SET_HELP, add_set_option, positive_float
 from .model.errors import ParameterError
-from .robot.baseline import matched_gaussian_noise
-from .robot.comparison import Comparison
-from .robot.gaussian_imu import GaussianGyroNoise
-from .robot.settings import GAUSSIAN_IMU_NODE, gaussian_noise_from, robot_for_node
 from .sensor.settings import parse_assignments
+
+if TYPE_CHECKING:  # the robot stack (scipy.signal, scipy.stats) loads when `ahrs` runs
+    from .robot.comparison import Comparison
+    from .robot.gaussian_imu import GaussianGyroNoise
 
 __all__ = ["cmd_ahrs", "print_comparison", "register"]
 
@@ -36,6 +36,9 @@ _GAUSSIAN_NAMES = (
 
 def _gaussian(items: list[str], rate_hz: float, values: dict[str, Any]) -> GaussianGyroNoise:
     """The Gaussian gyro: the matched default with ``--gaussian NAME=VALUE`` overrides."""
+    from .robot.baseline import matched_gaussian_noise
+    from .robot.settings import GAUSSIAN_IMU_NODE, gaussian_noise_from, robot_for_node
+
     base = matched_gaussian_noise(rate_hz, values)
     if not items:
         return base
