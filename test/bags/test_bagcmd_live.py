@@ -146,7 +146,9 @@ def test_record_then_ctrl_c_gives_a_clean_bag(live_gyro: int, tmp_path: Path) ->
 def test_sigkill_then_bag_repair_recovers_what_was_flushed(live_gyro: int, tmp_path: Path) -> None:
     bag = tmp_path / "killed"
     rec = Proc([_script("cberb"), "record", str(bag)], live_gyro, tmp_path / "k.log")
-    rec.wait_for(_recorded_enough(rec, 500), "6 topics and 500 messages recorded")
+    # As in test_record_then_ctrl_c_gives_a_clean_bag: enough that rate_estimate, the last
+    # topic to match, holds over the 50 estimates the replay check asks for.
+    rec.wait_for(_recorded_enough(rec, 1500), "6 topics and 1500 messages recorded")
     written, flushed, report = kill_recording_and_repair(rec, bag)
     assert flushed == written, "the recorder flushes before it reports"
     assert report["was_damaged"]
