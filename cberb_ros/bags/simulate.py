@@ -455,7 +455,8 @@ def _write_windows(
 ) -> None:
     """Write a block window by window: every topic of samples [k w, (k + 1) w), then the chunk
     closes. Windows are counted from the first sample of the run, so the chunks are the same
-    whatever the block size; a diagnostics message goes into the window of its stamp."""
+    whatever the block size; a diagnostics message (its stamp is one of the block's) goes into
+    the window of its stamp."""
     count = stamps.size
     ok = b.ok
     index_ok = np.flatnonzero(ok)
@@ -475,8 +476,6 @@ def _write_windows(
         if (first + e) % window == 0:
             bag.flush()
         a = e
-    for stamp, payload in diags[d:]:
-        bag.write(DIAGNOSTICS, stamp, payload)
 
 
 def simulate_bag(
